@@ -1,0 +1,902 @@
+//! The case file: a TOML document, parsed with serde (unknown keys rejected), overridable
+//! from the command line with `--set dotted.path=value`, then validated into a [`Case`].
+//!
+//! Every key is documented with its unit in `docs/case-format.md`.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+use crate::error::CaseError;
+use crate::lattice::Lattice;
+
+/// The case-format version this build reads.
+pub const CASE_VERSION: u32 = 1;
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Case {
+    pub version: u32,
+    pub name: String,
+    /// 2 or 3; the last axis is vertical.
+    pub dim: usize,
+    pub domain: Domain,
+    pub particles: ParticlesCfg,
+    #[serde(default)]
+    pub physics: Physics,
+    #[serde(rename = "fluid")]
+    pub fluids: Vec<Fluid>,
+    #[serde(rename = "region", default)]
+    pub regions: Vec<Region>,
+    #[serde(default)]
+    pub walls: Walls,
+    pub time: TimeCfg,
+    #[serde(default)]
+    pub pressure: PressureCfg,
+    #[serde(default)]
+    pub collision: CollisionCfg,
+    #[serde(default)]
+    pub output: OutputCfg,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Domain {
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+    #[serde(default)]
+    pub periodic: Vec<bool>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticlesCfg {
+    /// Initial particle spacing d_p [m].
+    pub spacing: f64,
+    /// "square" | "hex" (2D), "cubic" | "hcp" (3D).
+    #[serde(default = "default_lattice")]
+    pub lattice: String,
+    /// r_e / d_p.
+    #[serde(default = "default_support")]
+    pub support: f64,
+}
+
+fn default_lattice() -> String {
+    "auto".into()
+}
+fn default_support() -> f64 {
+    2.1
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Physics {
+    /// Gravity vector [m/s^2]; defaults to zero.
+    #[serde(default)]
+    pub gravity: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fluid {
+    pub name: String,
+    /// [kg/m^3]
+    pub density: f64,
+    /// Kinematic viscosity [m^2/s].
+    pub viscosity: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    pub fluid: String,
+    /// "box" | "sphere" | "cylinder" | "half_space"
+    pub shape: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lo: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hi: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub center: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub point: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normal: Option<Vec<f64>>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Walls {
+    /// Domain faces that carry a container wall: "-x", "+x", "-y", "+y", "-z", "+z".
+    #[serde(default)]
+    pub faces: Vec<String>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeCfg {
+    /// End time [s].
+    pub end: f64,
+    /// Upper bound of the time step [s].
+    pub dt_max: f64,
+    /// Courant number: u_max dt / d_p <= cfl.
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
+    /// Viscous diffusion number: nu dt / d_p^2 <= viscous.
+    #[serde(default = "default_viscous")]
+    pub viscous: f64,
+    /// Body-force number: dt <= body_force * sqrt(d_p / |g|).
+    #[serde(default = "default_body_force")]
+    pub body_force: f64,
+    /// A time step below this stops the run as unstable [s]; default dt_max * 1e-4.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt_min: Option<f64>,
+}
+
+fn default_cfl() -> f64 {
+    0.2
+}
+fn default_viscous() -> f64 {
+    0.2
+}
+fn default_body_force() -> f64 {
+    0.25
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PressureCfg {
+    /// Weight of the number-density term in the mixed source (Tanaka & Masunaga 2010).
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+    /// Relative residual |r| / |b| at which CG stops.
+    #[serde(default = "default_tol")]
+    pub tolerance: f64,
+    /// CG iterations after which the run stops as not converged.
+    #[serde(default = "default_max_iter")]
+    pub max_iterations: usize,
+    /// Quasi-compressibility alpha [1/Pa]: adds alpha p / dt^2 to the PPE diagonal.
+    #[serde(default)]
+    pub compressibility: f64,
+    /// Free-surface judgement: a particle with fewer than beta * N0 neighbours is on the surface.
+    #[serde(default = "default_beta")]
+    pub surface_beta: f64,
+    /// "jacobi"
+    #[serde(default = "default_precond")]
+    pub preconditioner: String,
+    /// Pressure gradient: "pmin" (Koshizuka & Oka, stabilising) | "consistent" (p_i subtracted).
+    #[serde(default = "default_gradient")]
+    pub gradient: String,
+}
+
+fn default_gamma() -> f64 {
+    0.01
+}
+fn default_tol() -> f64 {
+    1e-8
+}
+fn default_max_iter() -> usize {
+    20_000
+}
+fn default_beta() -> f64 {
+    0.85
+}
+fn default_precond() -> String {
+    "jacobi".into()
+}
+fn default_gradient() -> String {
+    "pmin".into()
+}
+
+impl Default for PressureCfg {
+    fn default() -> Self {
+        PressureCfg {
+            gamma: default_gamma(),
+            tolerance: default_tol(),
+            max_iterations: default_max_iter(),
+            compressibility: 0.0,
+            surface_beta: default_beta(),
+            preconditioner: default_precond(),
+            gradient: default_gradient(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CollisionCfg {
+    #[serde(default = "default_true")]
+    pub enabled: bool,
+    /// Pairs closer than distance * d_p that approach each other collide.
+    #[serde(default = "default_col_dist")]
+    pub distance: f64,
+    /// Coefficient of restitution of the normal relative velocity.
+    #[serde(default = "default_restitution")]
+    pub restitution: f64,
+}
+
+fn default_true() -> bool {
+    true
+}
+fn default_col_dist() -> f64 {
+    0.5
+}
+fn default_restitution() -> f64 {
+    0.2
+}
+
+impl Default for CollisionCfg {
+    fn default() -> Self {
+        CollisionCfg {
+            enabled: true,
+            distance: default_col_dist(),
+            restitution: default_restitution(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputCfg {
+    /// Output directory; `--out` overrides it. Default "out/<name>".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dir: Option<String>,
+    /// Simulated seconds between snapshots; 0 writes only the first and last.
+    #[serde(default = "default_interval")]
+    pub interval: f64,
+    /// Wall-clock seconds between progress lines.
+    #[serde(default = "default_progress")]
+    pub progress_interval: f64,
+}
+
+fn default_interval() -> f64 {
+    0.01
+}
+fn default_progress() -> f64 {
+    2.0
+}
+
+impl Default for OutputCfg {
+    fn default() -> Self {
+        OutputCfg {
+            dir: None,
+            interval: default_interval(),
+            progress_interval: default_progress(),
+        }
+    }
+}
+
+/// A region's shape, resolved and checked from the flat TOML table.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shape {
+    Box {
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+    },
+    Sphere {
+        center: Vec<f64>,
+        radius: f64,
+    },
+    /// Axis along the vertical; `center` is the centre of the base.
+    Cylinder {
+        center: Vec<f64>,
+        radius: f64,
+        height: f64,
+    },
+    /// Points with (x - point) . normal <= 0.
+    HalfSpace {
+        point: Vec<f64>,
+        normal: Vec<f64>,
+    },
+}
+
+impl Shape {
+    pub fn contains(&self, x: &[f64]) -> bool {
+        let d = x.len();
+        match self {
+            Shape::Box { lo, hi } => (0..d).all(|k| x[k] >= lo[k] && x[k] <= hi[k]),
+            Shape::Sphere { center, radius } => {
+                (0..d).map(|k| (x[k] - center[k]).powi(2)).sum::<f64>() <= radius * radius
+            }
+            Shape::Cylinder {
+                center,
+                radius,
+                height,
+            } => {
+                let v = d - 1;
+                let r2: f64 = (0..v).map(|k| (x[k] - center[k]).powi(2)).sum();
+                r2 <= radius * radius && x[v] >= center[v] && x[v] <= center[v] + height
+            }
+            Shape::HalfSpace { point, normal } => {
+                (0..d).map(|k| (x[k] - point[k]) * normal[k]).sum::<f64>() <= 0.0
+            }
+        }
+    }
+
+    /// Axis-aligned bounding box, clipped to the domain.
+    pub fn bounds(&self, dlo: &[f64], dhi: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let d = dlo.len();
+        match self {
+            Shape::Box { lo, hi } => (
+                (0..d).map(|k| lo[k].max(dlo[k])).collect(),
+                (0..d).map(|k| hi[k].min(dhi[k])).collect(),
+            ),
+            Shape::Sphere { center, radius } => (
+                (0..d).map(|k| (center[k] - radius).max(dlo[k])).collect(),
+                (0..d).map(|k| (center[k] + radius).min(dhi[k])).collect(),
+            ),
+            Shape::Cylinder {
+                center,
+                radius,
+                height,
+            } => {
+                let v = d - 1;
+                let lo = (0..d)
+                    .map(|k| {
+                        if k == v {
+                            center[k]
+                        } else {
+                            center[k] - radius
+                        }
+                        .max(dlo[k])
+                    })
+                    .collect();
+                let hi = (0..d)
+                    .map(|k| {
+                        if k == v {
+                            center[k] + height
+                        } else {
+                            center[k] + radius
+                        }
+                        .min(dhi[k])
+                    })
+                    .collect();
+                (lo, hi)
+            }
+            Shape::HalfSpace { .. } => (dlo.to_vec(), dhi.to_vec()),
+        }
+    }
+}
+
+/// Names of the axes, vertical last.
+pub fn axis_names(dim: usize) -> &'static [&'static str] {
+    if dim == 2 {
+        &["x", "y"]
+    } else {
+        &["x", "y", "z"]
+    }
+}
+
+/// A wall face: axis index and side (false = low, true = high).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Face {
+    pub axis: usize,
+    pub high: bool,
+}
+
+impl Case {
+    /// Reads a case file, applies `--set` overrides and validates it.
+    pub fn load(path: &Path, sets: &[String]) -> Result<Case, CaseError> {
+        let text = std::fs::read_to_string(path).map_err(|e| CaseError::Read {
+            path: path.display().to_string(),
+            source: e,
+        })?;
+        Case::from_str_with(&text, sets)
+    }
+
+    /// Parses case text, applies overrides and validates.
+    pub fn from_str_with(text: &str, sets: &[String]) -> Result<Case, CaseError> {
+        let table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| CaseError::Parse(e.to_string()))?;
+        let mut root = toml::Value::Table(table);
+        for s in sets {
+            apply_set(&mut root, s)?;
+        }
+        let case: Case = Case::deserialize(root)
+            .map_err(|e: toml::de::Error| CaseError::Parse(e.to_string()))?;
+        case.validate()?;
+        Ok(case)
+    }
+
+    /// The case as TOML with every default filled in (written to `case.toml` in the output).
+    pub fn to_toml(&self) -> Result<String, CaseError> {
+        toml::to_string(self).map_err(|e| CaseError::Serialize(e.to_string()))
+    }
+
+    pub fn lattice(&self) -> Result<Lattice, CaseError> {
+        Lattice::from_name(&self.particles.lattice, self.dim)
+    }
+
+    pub fn support_radius(&self) -> f64 {
+        self.particles.support * self.particles.spacing
+    }
+
+    pub fn gravity(&self) -> Vec<f64> {
+        if self.physics.gravity.is_empty() {
+            vec![0.0; self.dim]
+        } else {
+            self.physics.gravity.clone()
+        }
+    }
+
+    pub fn fluid_index(&self, name: &str) -> Option<usize> {
+        self.fluids.iter().position(|f| f.name == name)
+    }
+
+    pub fn faces(&self) -> Result<Vec<Face>, CaseError> {
+        let names = axis_names(self.dim);
+        let mut out: Vec<Face> = Vec::new();
+        for f in &self.walls.faces {
+            let (sign, ax) = f.split_at(f.len().min(1));
+            let axis = names.iter().position(|n| *n == ax);
+            let high = match sign {
+                "-" => Some(false),
+                "+" => Some(true),
+                _ => None,
+            };
+            match (axis, high) {
+                (Some(axis), Some(high)) => {
+                    let face = Face { axis, high };
+                    if out.contains(&face) {
+                        return Err(CaseError::Invalid {
+                            key: "walls.faces".into(),
+                            msg: format!("face \"{f}\" is listed twice"),
+                        });
+                    }
+                    out.push(face);
+                }
+                _ => {
+                    let valid: Vec<String> = names
+                        .iter()
+                        .flat_map(|n| [format!("\"-{n}\""), format!("\"+{n}\"")])
+                        .collect();
+                    return Err(CaseError::Invalid {
+                        key: "walls.faces".into(),
+                        msg: format!(
+                            "unknown face \"{f}\" for a {}D case; valid faces are {}",
+                            self.dim,
+                            valid.join(", ")
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// The resolved shape of region `i`.
+    pub fn shape(&self, i: usize) -> Result<Shape, CaseError> {
+        let r = &self.regions[i];
+        let key = format!("region[{i}]");
+        let d = self.dim;
+        let vec_of = |v: &Option<Vec<f64>>, name: &str| -> Result<Vec<f64>, CaseError> {
+            match v {
+                Some(v) if v.len() == d && v.iter().all(|x| x.is_finite()) => Ok(v.clone()),
+                Some(v) => Err(CaseError::Invalid {
+                    key: format!("{key}.{name}"),
+                    msg: format!("needs {d} finite numbers, got {v:?}"),
+                }),
+                None => Err(CaseError::Invalid {
+                    key: format!("{key}.{name}"),
+                    msg: format!("shape \"{}\" needs `{name}`", r.shape),
+                }),
+            }
+        };
+        let pos = |v: Option<f64>, name: &str| -> Result<f64, CaseError> {
+            match v {
+                Some(x) if x > 0.0 && x.is_finite() => Ok(x),
+                Some(x) => Err(CaseError::Invalid {
+                    key: format!("{key}.{name}"),
+                    msg: format!("must be a positive length, got {x}"),
+                }),
+                None => Err(CaseError::Invalid {
+                    key: format!("{key}.{name}"),
+                    msg: format!("shape \"{}\" needs `{name}`", r.shape),
+                }),
+            }
+        };
+        let allowed: &[&str] = match r.shape.as_str() {
+            "box" => &["lo", "hi"],
+            "sphere" => &["center", "radius"],
+            "cylinder" => &["center", "radius", "height"],
+            "half_space" => &["point", "normal"],
+            other => {
+                return Err(CaseError::Invalid {
+                    key: format!("{key}.shape"),
+                    msg: format!(
+                        "unknown shape \"{other}\"; use \"box\", \"sphere\", \"cylinder\" or \"half_space\""
+                    ),
+                })
+            }
+        };
+        let present = [
+            ("lo", r.lo.is_some()),
+            ("hi", r.hi.is_some()),
+            ("center", r.center.is_some()),
+            ("radius", r.radius.is_some()),
+            ("height", r.height.is_some()),
+            ("point", r.point.is_some()),
+            ("normal", r.normal.is_some()),
+        ];
+        for (name, is) in present {
+            if is && !allowed.contains(&name) {
+                return Err(CaseError::Invalid {
+                    key: format!("{key}.{name}"),
+                    msg: format!(
+                        "shape \"{}\" does not take `{name}` (it takes {})",
+                        r.shape,
+                        allowed.join(", ")
+                    ),
+                });
+            }
+        }
+        let shape = match r.shape.as_str() {
+            "box" => {
+                let lo = vec_of(&r.lo, "lo")?;
+                let hi = vec_of(&r.hi, "hi")?;
+                if (0..d).any(|k| lo[k] >= hi[k]) {
+                    return Err(CaseError::Invalid {
+                        key: key.clone(),
+                        msg: format!("box needs lo < hi on every axis, got lo {lo:?}, hi {hi:?}"),
+                    });
+                }
+                Shape::Box { lo, hi }
+            }
+            "sphere" => Shape::Sphere {
+                center: vec_of(&r.center, "center")?,
+                radius: pos(r.radius, "radius")?,
+            },
+            "cylinder" => Shape::Cylinder {
+                center: vec_of(&r.center, "center")?,
+                radius: pos(r.radius, "radius")?,
+                height: pos(r.height, "height")?,
+            },
+            _ => {
+                let normal = vec_of(&r.normal, "normal")?;
+                if normal.iter().all(|x| *x == 0.0) {
+                    return Err(CaseError::Invalid {
+                        key: format!("{key}.normal"),
+                        msg: "must not be the zero vector".into(),
+                    });
+                }
+                Shape::HalfSpace {
+                    point: vec_of(&r.point, "point")?,
+                    normal,
+                }
+            }
+        };
+        Ok(shape)
+    }
+
+    /// Checks every value that can be checked without generating particles.
+    pub fn validate(&self) -> Result<(), CaseError> {
+        let inv = |key: &str, msg: String| CaseError::Invalid {
+            key: key.to_string(),
+            msg,
+        };
+        if self.version != CASE_VERSION {
+            return Err(inv(
+                "version",
+                format!(
+                    "this build reads case format version {CASE_VERSION}, the file says {}",
+                    self.version
+                ),
+            ));
+        }
+        if self.name.is_empty()
+            || !self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(inv(
+                "name",
+                format!(
+                    "\"{}\" must be non-empty letters, digits, '_' or '-'",
+                    self.name
+                ),
+            ));
+        }
+        if self.dim != 2 && self.dim != 3 {
+            return Err(inv("dim", format!("must be 2 or 3, got {}", self.dim)));
+        }
+        let d = self.dim;
+        let check_vec = |key: &str, v: &[f64]| -> Result<(), CaseError> {
+            if v.len() != d {
+                return Err(inv(
+                    key,
+                    format!("needs {d} numbers for a {d}D case, got {}", v.len()),
+                ));
+            }
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(inv(key, format!("must be finite, got {v:?}")));
+            }
+            Ok(())
+        };
+        check_vec("domain.lo", &self.domain.lo)?;
+        check_vec("domain.hi", &self.domain.hi)?;
+        if (0..d).any(|k| self.domain.lo[k] >= self.domain.hi[k]) {
+            return Err(inv(
+                "domain",
+                format!(
+                    "needs lo < hi on every axis, got lo {:?}, hi {:?}",
+                    self.domain.lo, self.domain.hi
+                ),
+            ));
+        }
+        if !self.domain.periodic.is_empty() && self.domain.periodic.len() != d {
+            return Err(inv(
+                "domain.periodic",
+                format!("needs {d} booleans, got {}", self.domain.periodic.len()),
+            ));
+        }
+        if self.domain.periodic.iter().any(|p| *p) {
+            return Err(inv(
+                "domain.periodic",
+                "periodic axes are not supported by this version yet; close the domain with walls \
+                 or leave the face open"
+                    .into(),
+            ));
+        }
+        let sp = self.particles.spacing;
+        if !(sp > 0.0 && sp.is_finite()) {
+            return Err(inv(
+                "particles.spacing",
+                format!("must be a positive length in m, got {sp}"),
+            ));
+        }
+        let s = self.particles.support;
+        if !(1.5..=4.0).contains(&s) {
+            return Err(inv(
+                "particles.support",
+                format!("r_e / d_p must lie in [1.5, 4.0] (2.1 is usual), got {s}"),
+            ));
+        }
+        self.lattice()?;
+        let ext_min = (0..d)
+            .map(|k| self.domain.hi[k] - self.domain.lo[k])
+            .fold(f64::INFINITY, f64::min);
+        if ext_min < 2.0 * sp {
+            return Err(inv(
+                "particles.spacing",
+                format!(
+                    "spacing {sp} m is larger than half the smallest domain extent {ext_min} m"
+                ),
+            ));
+        }
+        let g = self.gravity();
+        check_vec("physics.gravity", &g)?;
+        if self.fluids.is_empty() {
+            return Err(inv(
+                "fluid",
+                "the case needs at least one [[fluid]] table".into(),
+            ));
+        }
+        for (i, f) in self.fluids.iter().enumerate() {
+            if f.name.is_empty() {
+                return Err(inv(&format!("fluid[{i}].name"), "must not be empty".into()));
+            }
+            if self.fluids[..i].iter().any(|o| o.name == f.name) {
+                return Err(inv(
+                    &format!("fluid[{i}].name"),
+                    format!("fluid \"{}\" is defined twice", f.name),
+                ));
+            }
+            if !(f.density > 0.0 && f.density.is_finite()) {
+                return Err(inv(
+                    &format!("fluid[{i}].density"),
+                    format!(
+                        "must be a positive density in kg/m^3, got {} (fluid \"{}\")",
+                        f.density, f.name
+                    ),
+                ));
+            }
+            if !(f.viscosity >= 0.0 && f.viscosity.is_finite()) {
+                return Err(inv(
+                    &format!("fluid[{i}].viscosity"),
+                    format!(
+                        "must be a kinematic viscosity >= 0 in m^2/s, got {} (fluid \"{}\")",
+                        f.viscosity, f.name
+                    ),
+                ));
+            }
+        }
+        if self.fluids.len() > 1 {
+            return Err(inv(
+                "fluid",
+                format!(
+                    "{} fluids given; this version solves one fluid (multiphase flow is not \
+                     implemented yet)",
+                    self.fluids.len()
+                ),
+            ));
+        }
+        if self.regions.is_empty() {
+            return Err(inv(
+                "region",
+                "the case needs at least one [[region]] to fill with fluid".into(),
+            ));
+        }
+        for (i, r) in self.regions.iter().enumerate() {
+            if self.fluid_index(&r.fluid).is_none() {
+                let names: Vec<&str> = self.fluids.iter().map(|f| f.name.as_str()).collect();
+                return Err(inv(
+                    &format!("region[{i}].fluid"),
+                    format!(
+                        "unknown fluid \"{}\"; the case defines {}",
+                        r.fluid,
+                        names.join(", ")
+                    ),
+                ));
+            }
+            let shape = self.shape(i)?;
+            let (lo, hi) = shape.bounds(&self.domain.lo, &self.domain.hi);
+            if (0..d).any(|k| lo[k] >= hi[k]) {
+                return Err(inv(
+                    &format!("region[{i}]"),
+                    "lies outside the domain: move it inside domain.lo .. domain.hi".into(),
+                ));
+            }
+        }
+        self.faces()?;
+        let t = &self.time;
+        let pos = |key: &str, x: f64| -> Result<(), CaseError> {
+            if x > 0.0 && x.is_finite() {
+                Ok(())
+            } else {
+                Err(inv(key, format!("must be positive, got {x}")))
+            }
+        };
+        pos("time.end", t.end)?;
+        pos("time.dt_max", t.dt_max)?;
+        pos("time.cfl", t.cfl)?;
+        pos("time.viscous", t.viscous)?;
+        pos("time.body_force", t.body_force)?;
+        if t.cfl > 1.0 {
+            return Err(inv(
+                "time.cfl",
+                format!("must be <= 1 (0.1-0.2 is usual), got {}", t.cfl),
+            ));
+        }
+        if let Some(m) = t.dt_min {
+            pos("time.dt_min", m)?;
+            if m > t.dt_max {
+                return Err(inv(
+                    "time.dt_min",
+                    format!("{m} is larger than time.dt_max {}", t.dt_max),
+                ));
+            }
+        }
+        let p = &self.pressure;
+        if !(0.0..=1.0).contains(&p.gamma) {
+            return Err(inv(
+                "pressure.gamma",
+                format!("must lie in [0, 1], got {}", p.gamma),
+            ));
+        }
+        if !(p.tolerance > 0.0 && p.tolerance < 1.0) {
+            return Err(inv(
+                "pressure.tolerance",
+                format!("must lie in (0, 1), got {}", p.tolerance),
+            ));
+        }
+        if p.max_iterations == 0 {
+            return Err(inv("pressure.max_iterations", "must be at least 1".into()));
+        }
+        if !(p.compressibility >= 0.0 && p.compressibility.is_finite()) {
+            return Err(inv(
+                "pressure.compressibility",
+                format!("must be >= 0 in 1/Pa, got {}", p.compressibility),
+            ));
+        }
+        if !(p.surface_beta > 0.0 && p.surface_beta < 1.0) {
+            return Err(inv(
+                "pressure.surface_beta",
+                format!("must lie in (0, 1), got {}", p.surface_beta),
+            ));
+        }
+        crate::pressure::Preconditioner::from_name(&p.preconditioner)?;
+        crate::pressure::GradientScheme::from_name(&p.gradient)?;
+        let c = &self.collision;
+        if !(c.distance > 0.0 && c.distance < 1.0) {
+            return Err(inv(
+                "collision.distance",
+                format!(
+                    "must lie in (0, 1) (fraction of the spacing), got {}",
+                    c.distance
+                ),
+            ));
+        }
+        if !(0.0..=1.0).contains(&c.restitution) {
+            return Err(inv(
+                "collision.restitution",
+                format!("must lie in [0, 1], got {}", c.restitution),
+            ));
+        }
+        let o = &self.output;
+        if !(o.interval >= 0.0 && o.interval.is_finite()) {
+            return Err(inv(
+                "output.interval",
+                format!("must be >= 0 s, got {}", o.interval),
+            ));
+        }
+        if !(o.progress_interval >= 0.0 && o.progress_interval.is_finite()) {
+            return Err(inv(
+                "output.progress_interval",
+                format!("must be >= 0 s, got {}", o.progress_interval),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Applies one `dotted.path=value` override to the parsed table. Array elements are
+/// addressed by index (`fluid.0.density=1000`). The value is read as TOML (number, bool,
+/// array, quoted string); anything that is not valid TOML is taken as a bare string.
+pub fn apply_set(root: &mut toml::Value, set: &str) -> Result<(), CaseError> {
+    let bad = |msg: String| CaseError::Set {
+        set: set.to_string(),
+        msg,
+    };
+    let (path, raw) = set
+        .split_once('=')
+        .ok_or_else(|| bad("expected KEY=VALUE".into()))?;
+    let path = path.trim();
+    if path.is_empty() {
+        return Err(bad("the key is empty".into()));
+    }
+    let value: toml::Value = match format!("v = {}", raw.trim()).parse::<toml::Table>() {
+        Ok(mut t) => t
+            .remove("v")
+            .ok_or_else(|| bad("could not read the value".into()))?,
+        Err(_) => toml::Value::String(raw.trim().to_string()),
+    };
+    let parts: Vec<&str> = path.split('.').collect();
+    let mut cur: &mut toml::Value = root;
+    for (n, part) in parts.iter().enumerate() {
+        let last = n + 1 == parts.len();
+        match cur {
+            toml::Value::Table(t) => {
+                if last {
+                    t.insert(part.to_string(), value);
+                    return Ok(());
+                }
+                cur = t
+                    .entry(part.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            }
+            toml::Value::Array(a) => {
+                let idx: usize = part.parse().map_err(|_| {
+                    bad(format!(
+                        "`{}` is a list: address its elements by index, e.g. {}.0",
+                        parts[..n].join("."),
+                        parts[..n].join(".")
+                    ))
+                })?;
+                let len = a.len();
+                let el = a.get_mut(idx).ok_or_else(|| {
+                    bad(format!(
+                        "index {idx} is past the end of `{}` ({len} elements)",
+                        parts[..n].join(".")
+                    ))
+                })?;
+                if last {
+                    *el = value;
+                    return Ok(());
+                }
+                cur = el;
+            }
+            _ => {
+                return Err(bad(format!(
+                    "`{}` is a value, not a table",
+                    parts[..n].join(".")
+                )))
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,84 @@
+//! Typed errors of the library. The binary reports them through anyhow.
+
+use thiserror::Error;
+
+/// A problem with the case file or its overrides.
+#[derive(Debug, Error)]
+pub enum CaseError {
+    #[error("cannot read case file {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("case file is not valid: {0}")]
+    Parse(String),
+    #[error("cannot apply --set {set}: {msg}")]
+    Set { set: String, msg: String },
+    #[error("invalid case: `{key}` {msg}")]
+    Invalid { key: String, msg: String },
+    #[error("cannot write the case as TOML: {0}")]
+    Serialize(String),
+}
+
+/// A failure while setting up or advancing a simulation.
+#[derive(Debug, Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Case(#[from] CaseError),
+    #[error("the case generates no fluid particles: the regions do not cover any lattice site inside the domain (check region bounds against domain.lo/hi and particles.spacing)")]
+    NoParticles,
+    #[error("{count} particles ({limit} allowed by the u32 neighbour indices of one rank); use more ranks or a coarser spacing")]
+    TooManyParticles { count: usize, limit: usize },
+    #[error("pressure solve did not converge at step {step} (t = {time:.6e} s): relative residual {residual:.3e} after {iterations} iterations, tolerance {tolerance:.1e}. Reduce time.dt_max or time.cfl, raise pressure.max_iterations, or loosen pressure.tolerance")]
+    CgNotConverged {
+        step: u64,
+        time: f64,
+        iterations: usize,
+        residual: f64,
+        tolerance: f64,
+    },
+    #[error("non-finite {field} at step {step} (t = {time:.6e} s), particle id {id}: the run has blown up. Reduce time.dt_max or time.cfl")]
+    NonFinite {
+        field: &'static str,
+        step: u64,
+        time: f64,
+        id: u64,
+    },
+    #[error("particle id {id} left the domain through {face} at step {step} (t = {time:.6e} s), position {position:?}. {hint}")]
+    LeftDomain {
+        id: u64,
+        face: String,
+        hint: &'static str,
+        step: u64,
+        time: f64,
+        position: Vec<f64>,
+    },
+    #[error("time step {dt:.3e} s fell below time.dt_min {dt_min:.3e} s at step {step} (t = {time:.6e} s, max speed {max_speed:.3e} m/s): the flow is blowing up. Reduce time.cfl, or lower time.dt_min if the speed is physical")]
+    DtTooSmall {
+        dt: f64,
+        dt_min: f64,
+        step: u64,
+        time: f64,
+        max_speed: f64,
+    },
+    #[error("this version runs on one MPI rank; the job has {size} ranks (the z-slab decomposition is not implemented yet): run without mpirun or with mpirun -np 1")]
+    RanksUnsupported { size: usize },
+    #[error(transparent)]
+    Output(#[from] OutputError),
+}
+
+/// A failure writing results.
+#[derive(Debug, Error)]
+pub enum OutputError {
+    #[error("output directory {dir} exists and is not empty; pass --force to replace its results, or choose another --out")]
+    NotEmpty { dir: String },
+    #[error("cannot write to output directory {dir}: {source}")]
+    NotWritable { dir: String, source: std::io::Error },
+    #[error("I/O error on {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("HDF5 error writing {path}: {msg}")]
+    Hdf5 { path: String, msg: String },
+}

@@ -1,0 +1,255 @@
+//! Initial particle lattices (2D square/hex, 3D cubic/HCP) and the constants n0, N0 and
+//! lambda computed from the lattice itself (never from continuum integrals).
+
+use crate::error::CaseError;
+use crate::kernel::weight;
+use crate::Vector;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lattice {
+    /// 2D square.
+    Square,
+    /// 2D hexagonal (triangular), rows along x, row spacing sqrt(3)/2 d_p in y.
+    Hex,
+    /// 3D simple cubic.
+    Cubic,
+    /// 3D hexagonal close-packed, ABAB layers along z, layer spacing sqrt(2/3) d_p.
+    Hcp,
+}
+
+impl Lattice {
+    /// Parses a lattice name; "auto" picks the close-packed lattice of the dimension.
+    pub fn from_name(name: &str, dim: usize) -> Result<Lattice, CaseError> {
+        let l = match (name, dim) {
+            ("auto", 2) | ("hex", 2) => Lattice::Hex,
+            ("auto", 3) | ("hcp", 3) => Lattice::Hcp,
+            ("square", 2) => Lattice::Square,
+            ("cubic", 3) => Lattice::Cubic,
+            _ => {
+                let valid = if dim == 2 {
+                    "\"square\" or \"hex\""
+                } else {
+                    "\"cubic\" or \"hcp\""
+                };
+                return Err(CaseError::Invalid {
+                    key: "particles.lattice".into(),
+                    msg: format!("\"{name}\" is not a {dim}D lattice; use {valid}"),
+                });
+            }
+        };
+        Ok(l)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Lattice::Square => "square",
+            Lattice::Hex => "hex",
+            Lattice::Cubic => "cubic",
+            Lattice::Hcp => "hcp",
+        }
+    }
+
+    pub fn dim(self) -> usize {
+        match self {
+            Lattice::Square | Lattice::Hex => 2,
+            Lattice::Cubic | Lattice::Hcp => 3,
+        }
+    }
+
+    /// Volume (area in 2D) per lattice site, in units of d_p^dim.
+    pub fn volume_factor(self) -> f64 {
+        match self {
+            Lattice::Square | Lattice::Cubic => 1.0,
+            Lattice::Hex => 3f64.sqrt() / 2.0,
+            Lattice::Hcp => 1.0 / 2f64.sqrt(),
+        }
+    }
+
+    /// Site spacing along each axis, in units of d_p (the index step of `site`).
+    fn steps(self) -> [f64; 3] {
+        match self {
+            Lattice::Square | Lattice::Cubic => [1.0, 1.0, 1.0],
+            Lattice::Hex => [1.0, 3f64.sqrt() / 2.0, 1.0],
+            Lattice::Hcp => [1.0, 3f64.sqrt() / 2.0, (2.0f64 / 3.0).sqrt()],
+        }
+    }
+
+    /// Position of site `idx` (in units of d_p, relative to the lattice origin). Index 0 on
+    /// every axis sits half a step inside the origin, so a box from the origin is filled
+    /// symmetrically.
+    fn site(self, idx: &[i64]) -> [f64; 3] {
+        let s = self.steps();
+        let mut x = [0.0; 3];
+        for k in 0..idx.len() {
+            x[k] = (idx[k] as f64 + 0.5) * s[k];
+        }
+        match self {
+            Lattice::Square | Lattice::Cubic => {}
+            Lattice::Hex => {
+                x[0] += 0.5 * idx[1].rem_euclid(2) as f64;
+            }
+            Lattice::Hcp => {
+                let layer = idx[2].rem_euclid(2) as f64;
+                x[0] += 0.5 * idx[1].rem_euclid(2) as f64 + 0.5 * layer;
+                x[1] += layer * s[1] / 3.0;
+            }
+        }
+        x
+    }
+
+    /// All sites of the lattice anchored at `origin` with spacing `dp` that lie in the closed
+    /// box [lo, hi] (with a tolerance of 1e-9 d_p).
+    pub fn sites_in_box<const D: usize>(
+        self,
+        dp: f64,
+        origin: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+    ) -> Vec<Vector<D>> {
+        let s = self.steps();
+        let tol = 1e-9 * dp;
+        let mut first = [0i64; D];
+        let mut last = [0i64; D];
+        for k in 0..D {
+            first[k] = ((lo[k] - origin[k]) / (s[k] * dp)).floor() as i64 - 2;
+            last[k] = ((hi[k] - origin[k]) / (s[k] * dp)).ceil() as i64 + 2;
+        }
+        let mut out = Vec::new();
+        let mut idx = first;
+        loop {
+            let x = self.site(&idx);
+            let mut p = Vector::<D>::zeros();
+            let mut inside = true;
+            for k in 0..D {
+                p[k] = origin[k] + x[k] * dp;
+                if p[k] < lo[k] - tol || p[k] > hi[k] + tol {
+                    inside = false;
+                }
+            }
+            if inside {
+                out.push(p);
+            }
+            // Odometer over the index box, first axis fastest.
+            let mut k = 0;
+            loop {
+                idx[k] += 1;
+                if idx[k] <= last[k] {
+                    break;
+                }
+                idx[k] = first[k];
+                k += 1;
+                if k == D {
+                    return out;
+                }
+            }
+        }
+    }
+}
+
+/// Constants of an interior particle of a perfect lattice, computed by summing over the
+/// lattice sites around one site.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LatticeConstants {
+    /// Particle number density n0 = sum_j w(r_ij).
+    pub n0: f64,
+    /// Neighbour count N0 within r_e.
+    pub count0: usize,
+    /// Laplacian constant lambda = sum r^2 w / sum w [m^2].
+    pub lambda: f64,
+}
+
+impl LatticeConstants {
+    pub fn compute<const D: usize>(lattice: Lattice, dp: f64, re: f64) -> LatticeConstants {
+        let m = (re / dp).ceil() + 3.0;
+        let origin = vec![0.0; D];
+        let lo = vec![-m * dp; D];
+        let hi = vec![m * dp; D];
+        let sites = lattice.sites_in_box::<D>(dp, &origin, &lo, &hi);
+        // The site nearest the centre of the box is an interior site.
+        let centre = sites
+            .iter()
+            .min_by(|a, b| a.norm_squared().total_cmp(&b.norm_squared()))
+            .copied()
+            .unwrap_or_else(Vector::<D>::zeros);
+        let mut n0 = 0.0;
+        let mut count0 = 0;
+        let mut r2w = 0.0;
+        for s in &sites {
+            let r = (s - centre).norm();
+            if r > 1e-12 * dp && r < re {
+                let w = weight(r, re);
+                n0 += w;
+                count0 += 1;
+                r2w += r * r * w;
+            }
+        }
+        LatticeConstants {
+            n0,
+            count0,
+            lambda: r2w / n0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check(l: Lattice, n_count: usize, n0: f64, lam: f64) {
+        let dp = 0.01;
+        let c = match l.dim() {
+            2 => LatticeConstants::compute::<2>(l, dp, 2.1 * dp),
+            _ => LatticeConstants::compute::<3>(l, dp, 2.1 * dp),
+        };
+        assert_eq!(c.count0, n_count, "{l:?} N0");
+        assert!((c.n0 - n0).abs() < 1e-3, "{l:?} n0 {} vs {n0}", c.n0);
+        let lr = c.lambda / (dp * dp);
+        assert!((lr - lam).abs() < 1e-3, "{l:?} lambda {lr} vs {lam}");
+    }
+
+    /// The table of ../shared/notes/method.md section 1.
+    #[test]
+    fn lattice_constants_match_table() {
+        check(Lattice::Cubic, 32, 14.4186, 1.7017);
+        check(Lattice::Hcp, 56, 21.9656, 1.7059);
+        check(Lattice::Square, 12, 6.5397, 1.3884);
+        check(Lattice::Hex, 18, 8.1746, 1.4219);
+    }
+
+    #[test]
+    fn nearest_neighbour_distance_is_spacing() {
+        let dp = 0.5;
+        for l in [Lattice::Hex, Lattice::Square] {
+            let s = l.sites_in_box::<2>(dp, &[0.0, 0.0], &[0.0, 0.0], &[5.0, 5.0]);
+            let mut dmin = f64::INFINITY;
+            for (i, a) in s.iter().enumerate() {
+                for b in &s[i + 1..] {
+                    dmin = dmin.min((a - b).norm());
+                }
+            }
+            assert!((dmin - dp).abs() < 1e-12, "{l:?}: {dmin}");
+        }
+        for l in [Lattice::Hcp, Lattice::Cubic] {
+            let s = l.sites_in_box::<3>(dp, &[0.0; 3], &[0.0; 3], &[3.0; 3]);
+            let mut dmin = f64::INFINITY;
+            for (i, a) in s.iter().enumerate() {
+                for b in &s[i + 1..] {
+                    dmin = dmin.min((a - b).norm());
+                }
+            }
+            assert!((dmin - dp).abs() < 1e-12, "{l:?}: {dmin}");
+        }
+    }
+
+    #[test]
+    fn site_density_matches_volume_factor() {
+        let dp = 0.01;
+        let n = 40.0;
+        for l in [Lattice::Hcp, Lattice::Cubic] {
+            let s = l.sites_in_box::<3>(dp, &[0.0; 3], &[0.0; 3], &[n * dp; 3]);
+            let expect = (n * dp).powi(3) / (l.volume_factor() * dp.powi(3));
+            let rel = (s.len() as f64 - expect).abs() / expect;
+            assert!(rel < 0.05, "{l:?}: {} sites vs {expect}", s.len());
+        }
+    }
+}

@@ -1,0 +1,22 @@
+//! mpsflow: a multiphase Moving Particle Semi-implicit (MPS) fluid solver.
+//!
+//! See `docs/architecture.md` for the map of the modules and of one time step.
+
+pub mod collision;
+pub mod comm;
+pub mod config;
+pub mod error;
+pub mod kernel;
+pub mod lattice;
+pub mod neighbor;
+pub mod output;
+pub mod particles;
+pub mod pressure;
+pub mod scene;
+pub mod sim;
+pub mod timers;
+pub mod timestep;
+pub mod viscosity;
+
+/// A position, velocity or force in D dimensions (the last axis vertical).
+pub type Vector<const D: usize> = nalgebra::SVector<f64, D>;

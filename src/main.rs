@@ -1,0 +1,152 @@
+//! The `mpsflow` command: `run` a case or `check` it without running.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+
+use mpsflow::comm::Comm;
+use mpsflow::config::Case;
+use mpsflow::error::SimError;
+use mpsflow::sim::{RunOptions, Simulation};
+
+const USAGE: &str = "\
+mpsflow: multiphase MPS fluid solver
+
+USAGE:
+    mpsflow run CASE.toml [--out DIR] [--set KEY=VALUE ...] [--force] [--threads N] [--quiet]
+    mpsflow check CASE.toml [--set KEY=VALUE ...]
+
+OPTIONS:
+    --out DIR          output directory (default: the case's output.dir, else out/<name>)
+    --set KEY=VALUE    override a case key by its dotted path, e.g. --set particles.spacing=0.002
+                       (list elements by index: --set fluid.0.density=998)
+    --force            replace the results of an earlier run in the output directory
+    --threads N        rayon threads per rank (default: RAYON_NUM_THREADS or all cores)
+    --quiet            no progress lines
+";
+
+struct Args {
+    command: String,
+    case: PathBuf,
+    out: Option<PathBuf>,
+    sets: Vec<String>,
+    force: bool,
+    threads: Option<usize>,
+    quiet: bool,
+}
+
+fn parse_args() -> Result<Args> {
+    let mut it = std::env::args().skip(1);
+    let command = match it.next() {
+        Some(c) if c == "--help" || c == "-h" || c == "help" => {
+            print!("{USAGE}");
+            std::process::exit(0);
+        }
+        Some(c) if c == "--version" || c == "-V" => {
+            println!("mpsflow {}", env!("CARGO_PKG_VERSION"));
+            std::process::exit(0);
+        }
+        Some(c) if c == "run" || c == "check" => c,
+        Some(c) => bail!("unknown command \"{c}\"\n\n{USAGE}"),
+        None => bail!("no command given\n\n{USAGE}"),
+    };
+    let mut a = Args {
+        command,
+        case: PathBuf::new(),
+        out: None,
+        sets: Vec::new(),
+        force: false,
+        threads: None,
+        quiet: false,
+    };
+    let mut case = None;
+    while let Some(arg) = it.next() {
+        let mut value = |name: &str| {
+            it.next()
+                .with_context(|| format!("{name} needs a value\n\n{USAGE}"))
+        };
+        match arg.as_str() {
+            "--out" => a.out = Some(PathBuf::from(value("--out")?)),
+            "--set" => a.sets.push(value("--set")?),
+            "--force" => a.force = true,
+            "--quiet" => a.quiet = true,
+            "--threads" => {
+                let v = value("--threads")?;
+                let n: usize =
+                    v.parse().ok().filter(|n| *n > 0).with_context(|| {
+                        format!("--threads needs a positive integer, got \"{v}\"")
+                    })?;
+                a.threads = Some(n);
+            }
+            s if s.starts_with("--set=") => a.sets.push(s["--set=".len()..].to_string()),
+            s if s.starts_with('-') => bail!("unknown option \"{s}\"\n\n{USAGE}"),
+            s => {
+                if case.is_some() {
+                    bail!("more than one case file given (\"{s}\")");
+                }
+                case = Some(PathBuf::from(s));
+            }
+        }
+    }
+    a.case = case.with_context(|| format!("no case file given\n\n{USAGE}"))?;
+    if a.command == "check" && (a.out.is_some() || a.force) {
+        bail!("`check` writes nothing: --out and --force apply to `run`");
+    }
+    Ok(a)
+}
+
+fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
+    let mut sim = Simulation::<D>::new(case.clone())?;
+    let report = sim.report();
+    if args.command == "check" {
+        if comm.is_root() {
+            report.print(&case);
+            println!("case is valid");
+        }
+        return Ok(());
+    }
+    let out_dir = args
+        .out
+        .clone()
+        .or_else(|| case.output.dir.as_ref().map(PathBuf::from))
+        .unwrap_or_else(|| PathBuf::from("out").join(&case.name));
+    if comm.is_root() {
+        report.print(&case);
+        println!("output: {}", out_dir.display());
+    }
+    let opts = RunOptions {
+        out_dir: out_dir.clone(),
+        force: args.force,
+        quiet: args.quiet,
+    };
+    let summary = sim.run(comm, &opts)?;
+    if comm.is_root() {
+        summary.print();
+        println!("results in {}", out_dir.display());
+    }
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    let args = parse_args()?;
+    if let Some(n) = args.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("cannot set up the thread pool")?;
+    }
+    let case = Case::load(&args.case, &args.sets)
+        .with_context(|| format!("in case {}", args.case.display()))?;
+    let comm = if args.command == "run" {
+        Comm::init()
+    } else {
+        Comm::serial()
+    };
+    if comm.size() > 1 {
+        return Err(SimError::RanksUnsupported { size: comm.size() }.into());
+    }
+    match case.dim {
+        2 => run_dim::<2>(case, &args, &comm),
+        _ => run_dim::<3>(case, &args, &comm),
+    }
+}

@@ -1,0 +1,241 @@
+//! Cell-linked-list neighbour search (rayon-parallel) producing a compressed row list of
+//! neighbour indices for every owned particle. Neighbours may be owned or ghost particles.
+
+use rayon::prelude::*;
+
+use crate::Vector;
+
+/// Neighbours of owned particle i are `indices[offsets[i]..offsets[i + 1]]`, in increasing
+/// index order within each cell.
+#[derive(Debug, Clone, Default)]
+pub struct NeighborList {
+    pub offsets: Vec<usize>,
+    pub indices: Vec<u32>,
+    /// Search radius the list was built with [m].
+    pub radius: f64,
+}
+
+impl NeighborList {
+    #[inline(always)]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.indices[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    pub fn rows(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.offsets.len() * 8 + self.indices.len() * 4
+    }
+}
+
+/// A uniform grid of cubic cells of edge `cell` over the bounding box of the particles.
+#[derive(Debug, Clone)]
+pub struct CellGrid<const D: usize> {
+    origin: [f64; D],
+    inv_cell: f64,
+    dims: [usize; D],
+    /// Particles of cell c are `sorted[start[c]..start[c + 1]]`.
+    start: Vec<u32>,
+    sorted: Vec<u32>,
+    cell_of: Vec<u32>,
+}
+
+impl<const D: usize> CellGrid<D> {
+    /// Bins all particles in `pos` (owned and ghost) into cells of edge `cell`.
+    pub fn build(pos: &[Vector<D>], cell: f64) -> CellGrid<D> {
+        let mut lo = [f64::INFINITY; D];
+        let mut hi = [f64::NEG_INFINITY; D];
+        for p in pos {
+            for k in 0..D {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if pos.is_empty() {
+            lo = [0.0; D];
+            hi = [0.0; D];
+        }
+        let inv_cell = 1.0 / cell;
+        let mut dims = [1usize; D];
+        for k in 0..D {
+            dims[k] = ((hi[k] - lo[k]) * inv_cell).floor() as usize + 1;
+        }
+        let ncell: usize = dims.iter().product();
+        let mut grid = CellGrid {
+            origin: lo,
+            inv_cell,
+            dims,
+            start: vec![0; ncell + 1],
+            sorted: vec![0; pos.len()],
+            cell_of: vec![0; pos.len()],
+        };
+        grid.cell_of = pos.par_iter().map(|p| grid.cell_index(p)).collect();
+        for &c in &grid.cell_of {
+            grid.start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            grid.start[c + 1] += grid.start[c];
+        }
+        let mut fill = grid.start.clone();
+        for (i, &c) in grid.cell_of.iter().enumerate() {
+            grid.sorted[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        grid
+    }
+
+    #[inline(always)]
+    fn coords(&self, p: &Vector<D>) -> [usize; D] {
+        let mut c = [0usize; D];
+        for k in 0..D {
+            let x = ((p[k] - self.origin[k]) * self.inv_cell).floor();
+            c[k] = (x.max(0.0) as usize).min(self.dims[k] - 1);
+        }
+        c
+    }
+
+    #[inline(always)]
+    fn cell_index(&self, p: &Vector<D>) -> u32 {
+        let c = self.coords(p);
+        let mut idx = 0usize;
+        for k in (0..D).rev() {
+            idx = idx * self.dims[k] + c[k];
+        }
+        idx as u32
+    }
+
+    /// Calls `f(j)` for every particle j in the cells adjacent to the cell of point `p`.
+    #[inline(always)]
+    pub fn for_each_candidate(&self, p: &Vector<D>, mut f: impl FnMut(u32)) {
+        let c = self.coords(p);
+        let mut lo = [0usize; D];
+        let mut hi = [0usize; D];
+        for k in 0..D {
+            lo[k] = c[k].saturating_sub(1);
+            hi[k] = (c[k] + 1).min(self.dims[k] - 1);
+        }
+        // Iterate the slowest axis outermost; the first axis is contiguous in cell order,
+        // so each run lo[0]..=hi[0] is one contiguous range of `sorted`.
+        let mut idx = lo;
+        loop {
+            let mut base = 0usize;
+            for k in (1..D).rev() {
+                base = base * self.dims[k] + idx[k];
+            }
+            base *= self.dims[0];
+            let s = self.start[base + lo[0]] as usize;
+            let e = self.start[base + hi[0] + 1] as usize;
+            for &j in &self.sorted[s..e] {
+                f(j);
+            }
+            let mut k = 1;
+            loop {
+                if k == D {
+                    return;
+                }
+                idx[k] += 1;
+                if idx[k] <= hi[k] {
+                    break;
+                }
+                idx[k] = lo[k];
+                k += 1;
+            }
+        }
+    }
+
+    /// A permutation of the first `n` particles that orders them by cell (for locality).
+    pub fn cell_order(&self, n: usize) -> Vec<usize> {
+        self.sorted
+            .iter()
+            .map(|&j| j as usize)
+            .filter(|&j| j < n)
+            .collect()
+    }
+}
+
+/// Builds the neighbour list of the first `n_owned` particles of `pos` against all of `pos`
+/// for the search radius `radius`.
+pub fn build_list<const D: usize>(
+    pos: &[Vector<D>],
+    n_owned: usize,
+    radius: f64,
+    grid: &CellGrid<D>,
+    list: &mut NeighborList,
+) {
+    const CHUNK: usize = 1024;
+    let r2 = radius * radius;
+    let nchunk = n_owned.div_ceil(CHUNK);
+    let parts: Vec<(Vec<u32>, Vec<u32>)> = (0..nchunk)
+        .into_par_iter()
+        .map(|c| {
+            let lo = c * CHUNK;
+            let hi = (lo + CHUNK).min(n_owned);
+            let mut counts = Vec::with_capacity(hi - lo);
+            let mut idx = Vec::with_capacity((hi - lo) * 64);
+            for i in lo..hi {
+                let pi = pos[i];
+                let before = idx.len();
+                grid.for_each_candidate(&pi, |j| {
+                    if j as usize != i && (pos[j as usize] - pi).norm_squared() < r2 {
+                        idx.push(j);
+                    }
+                });
+                counts.push((idx.len() - before) as u32);
+            }
+            (counts, idx)
+        })
+        .collect();
+    list.offsets.clear();
+    list.offsets.reserve(n_owned + 1);
+    list.offsets.push(0);
+    list.indices.clear();
+    let total: usize = parts.iter().map(|p| p.1.len()).sum();
+    list.indices.reserve(total);
+    let mut acc = 0usize;
+    for (counts, idx) in &parts {
+        for &c in counts {
+            acc += c as usize;
+            list.offsets.push(acc);
+        }
+        list.indices.extend_from_slice(idx);
+    }
+    list.radius = radius;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matches_brute_force() {
+        let mut pos = Vec::new();
+        let mut s = 12345u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..600 {
+            pos.push(Vector::<3>::new(rnd(), 2.0 * rnd(), rnd()));
+        }
+        let r = 0.21;
+        let grid = CellGrid::build(&pos, r);
+        let mut list = NeighborList::default();
+        build_list(&pos, 500, r, &grid, &mut list);
+        for i in 0..500 {
+            let mut got: Vec<u32> = list.of(i).to_vec();
+            got.sort();
+            let want: Vec<u32> = (0..pos.len() as u32)
+                .filter(|&j| j as usize != i && (pos[j as usize] - pos[i]).norm() < r)
+                .collect();
+            assert_eq!(got, want, "particle {i}");
+        }
+        let order = grid.cell_order(500);
+        let mut o = order.clone();
+        o.sort();
+        assert_eq!(o, (0..500).collect::<Vec<_>>());
+    }
+}

@@ -1,0 +1,258 @@
+//! Results on disk: the output directory (never silently overwritten), `case.toml`,
+//! HDF5 snapshots with an XDMF index that ParaView opens, and `stats.csv`.
+
+use std::fs;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use crate::error::OutputError;
+
+/// Files this program writes into an output directory; `--force` removes exactly these.
+const OWN_FILES: [&str; 4] = ["case.toml", "stats.csv", "snapshots.xdmf", "summary.toml"];
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
+    move |source| OutputError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+fn h5_err(path: &Path) -> impl Fn(hdf5::Error) -> OutputError + '_ {
+    move |e| OutputError::Hdf5 {
+        path: path.display().to_string(),
+        msg: e.to_string(),
+    }
+}
+
+/// Checks and creates the output directory. An existing non-empty directory is refused
+/// unless `force`, which removes the results of an earlier run (and only those).
+pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), OutputError> {
+    let not_writable = |source| OutputError::NotWritable {
+        dir: dir.display().to_string(),
+        source,
+    };
+    if dir.exists() {
+        let mut entries = fs::read_dir(dir).map_err(not_writable)?;
+        if entries.next().is_some() {
+            if !force {
+                return Err(OutputError::NotEmpty {
+                    dir: dir.display().to_string(),
+                });
+            }
+            for f in OWN_FILES {
+                let p = dir.join(f);
+                if p.exists() {
+                    fs::remove_file(&p).map_err(io_err(&p))?;
+                }
+            }
+            let snaps = dir.join("snapshots");
+            if snaps.exists() {
+                fs::remove_dir_all(&snaps).map_err(io_err(&snaps))?;
+            }
+        }
+    }
+    fs::create_dir_all(dir.join("snapshots")).map_err(not_writable)?;
+    let probe = dir.join(".write_probe");
+    fs::write(&probe, b"").map_err(not_writable)?;
+    fs::remove_file(&probe).map_err(not_writable)?;
+    Ok(())
+}
+
+/// One snapshot's arrays, already ordered by particle id.
+pub struct SnapshotData {
+    pub dim: usize,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub pressure: Vec<f64>,
+    pub fluid: Vec<i32>,
+    pub kind: Vec<u8>,
+    pub id: Vec<u64>,
+}
+
+struct SnapRecord {
+    time: f64,
+    file: String,
+    n: usize,
+}
+
+pub struct Output {
+    dir: PathBuf,
+    dim: usize,
+    snaps: Vec<SnapRecord>,
+    stats: Option<BufWriter<fs::File>>,
+    pub bytes_written: u64,
+}
+
+impl Output {
+    pub fn new(dir: &Path, dim: usize) -> Output {
+        Output {
+            dir: dir.to_path_buf(),
+            dim,
+            snaps: Vec::new(),
+            stats: None,
+            bytes_written: 0,
+        }
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    pub fn write_text(&mut self, name: &str, text: &str) -> Result<(), OutputError> {
+        let p = self.dir.join(name);
+        fs::write(&p, text).map_err(io_err(&p))?;
+        self.bytes_written += text.len() as u64;
+        Ok(())
+    }
+
+    /// Writes `snapshots/snap_<step>.h5` (through a temporary name, so an interrupted write
+    /// never leaves a truncated snapshot under the final name) and rewrites the XDMF index.
+    pub fn write_snapshot(
+        &mut self,
+        index: usize,
+        step: u64,
+        time: f64,
+        s: &SnapshotData,
+    ) -> Result<(), OutputError> {
+        let name = format!("snap_{index:06}.h5");
+        let fin = self.dir.join("snapshots").join(&name);
+        let tmp = self.dir.join("snapshots").join(format!("{name}.tmp"));
+        let n = s.id.len();
+        let d = s.dim;
+        {
+            let e = h5_err(&tmp);
+            let f = hdf5::File::create(&tmp).map_err(&e)?;
+            let pos = ndarray::ArrayView2::from_shape((n, d), &s.position).map_err(|x| {
+                OutputError::Hdf5 {
+                    path: tmp.display().to_string(),
+                    msg: x.to_string(),
+                }
+            })?;
+            let vel = ndarray::ArrayView2::from_shape((n, d), &s.velocity).map_err(|x| {
+                OutputError::Hdf5 {
+                    path: tmp.display().to_string(),
+                    msg: x.to_string(),
+                }
+            })?;
+            f.new_dataset_builder()
+                .with_data(pos)
+                .create("position")
+                .map_err(&e)?;
+            f.new_dataset_builder()
+                .with_data(vel)
+                .create("velocity")
+                .map_err(&e)?;
+            f.new_dataset_builder()
+                .with_data(&s.pressure[..])
+                .create("pressure")
+                .map_err(&e)?;
+            f.new_dataset_builder()
+                .with_data(&s.fluid[..])
+                .create("fluid")
+                .map_err(&e)?;
+            f.new_dataset_builder()
+                .with_data(&s.kind[..])
+                .create("kind")
+                .map_err(&e)?;
+            f.new_dataset_builder()
+                .with_data(&s.id[..])
+                .create("id")
+                .map_err(&e)?;
+            f.new_attr::<f64>()
+                .create("time")
+                .and_then(|a| a.write_scalar(&time))
+                .map_err(&e)?;
+            f.new_attr::<u64>()
+                .create("step")
+                .and_then(|a| a.write_scalar(&step))
+                .map_err(&e)?;
+            f.close().map_err(&e)?;
+        }
+        fs::rename(&tmp, &fin).map_err(io_err(&fin))?;
+        self.bytes_written += fs::metadata(&fin).map(|m| m.len()).unwrap_or(0);
+        self.snaps.push(SnapRecord {
+            time,
+            file: format!("snapshots/{name}"),
+            n,
+        });
+        self.write_xdmf()
+    }
+
+    fn write_xdmf(&mut self) -> Result<(), OutputError> {
+        let d = self.dim;
+        let geo = if d == 2 { "XY" } else { "XYZ" };
+        let mut x = String::new();
+        x.push_str("<?xml version=\"1.0\" ?>\n<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n");
+        x.push_str("<Xdmf Version=\"3.0\">\n <Domain>\n");
+        x.push_str(
+            "  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n",
+        );
+        for s in &self.snaps {
+            let n = s.n;
+            let item = |field: &str, dims: &str, ty: &str, prec: usize| {
+                format!(
+                    "<DataItem Dimensions=\"{dims}\" NumberType=\"{ty}\" Precision=\"{prec}\" Format=\"HDF\">{}:/{field}</DataItem>",
+                    s.file
+                )
+            };
+            x.push_str(&format!(
+                "   <Grid Name=\"{}\" GridType=\"Uniform\">\n    <Time Value=\"{:.9e}\"/>\n",
+                s.file, s.time
+            ));
+            x.push_str(&format!(
+                "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\"/>\n"
+            ));
+            x.push_str(&format!(
+                "    <Geometry GeometryType=\"{geo}\">{}</Geometry>\n",
+                item("position", &format!("{n} {d}"), "Float", 8)
+            ));
+            let attrs: [(&str, &str, String, &str, usize); 5] = [
+                ("velocity", "Vector", format!("{n} {d}"), "Float", 8),
+                ("pressure", "Scalar", format!("{n}"), "Float", 8),
+                ("fluid", "Scalar", format!("{n}"), "Int", 4),
+                ("kind", "Scalar", format!("{n}"), "UChar", 1),
+                ("id", "Scalar", format!("{n}"), "UInt", 8),
+            ];
+            for (name, at, dims, ty, prec) in attrs {
+                x.push_str(&format!(
+                    "    <Attribute Name=\"{name}\" AttributeType=\"{at}\" Center=\"Node\">{}</Attribute>\n",
+                    item(name, &dims, ty, prec)
+                ));
+            }
+            x.push_str("   </Grid>\n");
+        }
+        x.push_str("  </Grid>\n </Domain>\n</Xdmf>\n");
+        let fin = self.dir.join("snapshots.xdmf");
+        let tmp = self.dir.join("snapshots.xdmf.tmp");
+        fs::write(&tmp, x).map_err(io_err(&tmp))?;
+        fs::rename(&tmp, &fin).map_err(io_err(&fin))?;
+        Ok(())
+    }
+
+    /// Appends one row to `stats.csv`, writing the header first.
+    pub fn stats_row(&mut self, header: &[String], row: &[String]) -> Result<(), OutputError> {
+        let p = self.dir.join("stats.csv");
+        if self.stats.is_none() {
+            let f = fs::File::create(&p).map_err(io_err(&p))?;
+            let mut w = BufWriter::new(f);
+            writeln!(w, "{}", header.join(",")).map_err(io_err(&p))?;
+            self.stats = Some(w);
+        }
+        if let Some(w) = self.stats.as_mut() {
+            writeln!(w, "{}", row.join(",")).map_err(io_err(&p))?;
+        }
+        Ok(())
+    }
+
+    pub fn flush(&mut self) -> Result<(), OutputError> {
+        let p = self.dir.join("stats.csv");
+        if let Some(w) = self.stats.as_mut() {
+            w.flush().map_err(io_err(&p))?;
+        }
+        Ok(())
+    }
+
+    pub fn snapshot_count(&self) -> usize {
+        self.snaps.len()
+    }
+}

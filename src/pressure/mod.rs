@@ -1,0 +1,36 @@
+//! The pressure step: the Poisson equation's matrix (`ppe`), its solver (`cg`), the
+//! preconditioner (`precond`) and the pressure gradient that corrects the velocity
+//! (`gradient`). Each sits behind a small enum selected from the case file.
+
+pub mod cg;
+pub mod gradient;
+pub mod ppe;
+pub mod precond;
+
+pub use cg::{solve, CgStats};
+pub use gradient::GradientScheme;
+pub use ppe::{CsrMatrix, PpeParams};
+pub use precond::Preconditioner;
+
+use rayon::prelude::*;
+
+/// Fixed-size chunks for deterministic parallel sums: the partial sums are combined in chunk
+/// order, so the result does not depend on the number of threads.
+pub const SUM_CHUNK: usize = 4096;
+
+/// Deterministic parallel sum of f(i) over 0..n.
+pub fn det_sum(n: usize, f: impl Fn(usize) -> f64 + Sync) -> f64 {
+    let nchunk = n.div_ceil(SUM_CHUNK);
+    if nchunk <= 1 {
+        return (0..n).map(f).sum();
+    }
+    let parts: Vec<f64> = (0..nchunk)
+        .into_par_iter()
+        .map(|c| {
+            let lo = c * SUM_CHUNK;
+            let hi = (lo + SUM_CHUNK).min(n);
+            (lo..hi).map(&f).sum::<f64>()
+        })
+        .collect();
+    parts.iter().sum()
+}

@@ -1,0 +1,181 @@
+//! Assembly of the pressure Poisson equation (seed eq. 9, Tanaka & Masunaga 2010 mixed
+//! source) with the pairwise coefficient beta_ij = 2 / (rho_i + rho_j):
+//!
+//!   (2d / (lambda n0)) sum_j beta_ij (p_j - p_i) w_ij - alpha p_i / dt^2
+//!       = (1 - gamma) div(u*)_i / dt - (gamma / dt^2) (n*_i / n0 - 1)
+//!
+//! negated so that the matrix is symmetric positive definite. Rows exist for fluid and wall
+//! particles that are not on the free surface; free-surface particles are Dirichlet p = 0
+//! and dummy particles take no part.
+
+use rayon::prelude::*;
+
+use crate::neighbor::NeighborList;
+use crate::particles::Kind;
+use crate::Vector;
+
+/// Sparse matrix in compressed rows, off-diagonal entries only; the diagonal apart.
+#[derive(Debug, Clone, Default)]
+pub struct CsrMatrix {
+    pub row_ptr: Vec<usize>,
+    pub cols: Vec<u32>,
+    pub vals: Vec<f64>,
+    pub diag: Vec<f64>,
+}
+
+impl CsrMatrix {
+    pub fn nrows(&self) -> usize {
+        self.diag.len()
+    }
+
+    pub fn nnz(&self) -> usize {
+        self.vals.len() + self.diag.len()
+    }
+
+    /// Bytes one matrix-vector product streams at least once: values, column indices,
+    /// row pointers, the diagonal, x (once) and y.
+    pub fn matvec_bytes(&self) -> usize {
+        self.vals.len() * (8 + 4) + self.diag.len() * (8 + 8 + 8 + 8)
+    }
+
+    /// Row i of y = A x.
+    #[inline(always)]
+    pub fn row_times(&self, i: usize, x: &[f64]) -> f64 {
+        let mut s = self.diag[i] * x[i];
+        let (a, b) = (self.row_ptr[i], self.row_ptr[i + 1]);
+        for (v, &c) in self.vals[a..b].iter().zip(&self.cols[a..b]) {
+            s += v * x[c as usize];
+        }
+        s
+    }
+}
+
+/// Constants of the discretised equation for one step.
+#[derive(Debug, Clone, Copy)]
+pub struct PpeParams {
+    /// 2d / (lambda n0) [1/m^2].
+    pub c_lap: f64,
+    pub n0: f64,
+    pub gamma: f64,
+    pub dt: f64,
+    /// Quasi-compressibility [1/Pa].
+    pub alpha: f64,
+    pub re: f64,
+}
+
+/// Per-particle inputs of the assembly.
+pub struct PpeInputs<'a, const D: usize> {
+    pub pos: &'a [Vector<D>],
+    pub kind: &'a [Kind],
+    pub rho: &'a [f64],
+    pub surface: &'a [bool],
+    /// Number density at the predicted positions.
+    pub n: &'a [f64],
+    /// Divergence of the predicted velocity.
+    pub div: &'a [f64],
+}
+
+/// The assembled system: row r is particle `particle_of[r]`; `row_of[i]` is the row of
+/// particle i or `u32::MAX`.
+#[derive(Debug, Clone, Default)]
+pub struct PpeSystem {
+    pub matrix: CsrMatrix,
+    pub rhs: Vec<f64>,
+    pub row_of: Vec<u32>,
+    pub particle_of: Vec<u32>,
+}
+
+/// True where particle i carries a pressure unknown.
+#[inline(always)]
+pub fn is_unknown(kind: Kind, surface: bool) -> bool {
+    kind != Kind::Dummy && !surface
+}
+
+impl PpeSystem {
+    pub fn assemble<const D: usize>(
+        &mut self,
+        inp: &PpeInputs<'_, D>,
+        n_owned: usize,
+        list: &NeighborList,
+        prm: &PpeParams,
+    ) {
+        let n_all = inp.pos.len();
+        self.row_of.clear();
+        self.row_of.resize(n_all, u32::MAX);
+        self.particle_of.clear();
+        for i in 0..n_owned {
+            if is_unknown(inp.kind[i], inp.surface[i]) {
+                self.row_of[i] = self.particle_of.len() as u32;
+                self.particle_of.push(i as u32);
+            }
+        }
+        let nrows = self.particle_of.len();
+        const CHUNK: usize = 1024;
+        let nchunk = nrows.div_ceil(CHUNK);
+        let re = prm.re;
+        let dt2 = prm.dt * prm.dt;
+        let row_of = &self.row_of;
+        let particle_of = &self.particle_of;
+        let parts: Vec<(Vec<u32>, Vec<u32>, Vec<f64>, Vec<f64>, Vec<f64>)> = (0..nchunk)
+            .into_par_iter()
+            .map(|c| {
+                let lo = c * CHUNK;
+                let hi = (lo + CHUNK).min(nrows);
+                let mut counts = Vec::with_capacity(hi - lo);
+                let mut cols = Vec::with_capacity((hi - lo) * 48);
+                let mut vals = Vec::with_capacity((hi - lo) * 48);
+                let mut diag = Vec::with_capacity(hi - lo);
+                let mut rhs = Vec::with_capacity(hi - lo);
+                for r in lo..hi {
+                    let i = particle_of[r] as usize;
+                    let pi = inp.pos[i];
+                    let rho_i = inp.rho[i];
+                    let mut d = prm.alpha / dt2;
+                    let before = cols.len();
+                    for &j in list.of(i) {
+                        let j = j as usize;
+                        if inp.kind[j] == Kind::Dummy {
+                            continue;
+                        }
+                        let dist = (inp.pos[j] - pi).norm();
+                        if dist >= re {
+                            continue;
+                        }
+                        let w = re / dist - 1.0;
+                        let coef = prm.c_lap * 2.0 / (rho_i + inp.rho[j]) * w;
+                        d += coef;
+                        let cj = row_of[j];
+                        if cj != u32::MAX {
+                            cols.push(cj);
+                            vals.push(-coef);
+                        }
+                    }
+                    counts.push((cols.len() - before) as u32);
+                    diag.push(d);
+                    let s = (1.0 - prm.gamma) * inp.div[i] / prm.dt
+                        - prm.gamma / dt2 * (inp.n[i] / prm.n0 - 1.0);
+                    rhs.push(-s);
+                }
+                (counts, cols, vals, diag, rhs)
+            })
+            .collect();
+        let m = &mut self.matrix;
+        m.row_ptr.clear();
+        m.row_ptr.push(0);
+        m.cols.clear();
+        m.vals.clear();
+        m.diag.clear();
+        self.rhs.clear();
+        let mut acc = 0usize;
+        for (counts, cols, vals, diag, rhs) in &parts {
+            for &c in counts {
+                acc += c as usize;
+                m.row_ptr.push(acc);
+            }
+            m.cols.extend_from_slice(cols);
+            m.vals.extend_from_slice(vals);
+            m.diag.extend_from_slice(diag);
+            self.rhs.extend_from_slice(rhs);
+        }
+    }
+}
