@@ -162,8 +162,13 @@ pub struct PressureCfg {
     #[serde(default)]
     pub compressibility: f64,
     /// Free-surface judgement: a particle with fewer than beta * N0 neighbours is on the surface.
-    #[serde(default = "default_beta")]
-    pub surface_beta: f64,
+    /// Default 0.85 in 3D (seed eq. 11) and 0.80 in 2D, where 0.85 would also flag the second
+    /// row of a hexagonal lattice (15 of 18 neighbours).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface_beta: Option<f64>,
+    /// ... or whose number density is below surface_density * n0 (0 disables this test).
+    #[serde(default = "default_beta_density")]
+    pub surface_density: f64,
     /// "jacobi"
     #[serde(default = "default_precond")]
     pub preconditioner: String,
@@ -181,8 +186,8 @@ fn default_tol() -> f64 {
 fn default_max_iter() -> usize {
     20_000
 }
-fn default_beta() -> f64 {
-    0.85
+fn default_beta_density() -> f64 {
+    0.9
 }
 fn default_precond() -> String {
     "jacobi".into()
@@ -198,7 +203,8 @@ impl Default for PressureCfg {
             tolerance: default_tol(),
             max_iterations: default_max_iter(),
             compressibility: 0.0,
-            surface_beta: default_beta(),
+            surface_beta: None,
+            surface_density: default_beta_density(),
             preconditioner: default_precond(),
             gradient: default_gradient(),
         }
@@ -409,6 +415,13 @@ impl Case {
 
     pub fn lattice(&self) -> Result<Lattice, CaseError> {
         Lattice::from_name(&self.particles.lattice, self.dim)
+    }
+
+    /// The free-surface judgement coefficient beta of seed eq. 11, with its default.
+    pub fn surface_beta(&self) -> f64 {
+        self.pressure
+            .surface_beta
+            .unwrap_or(if self.dim == 2 { 0.80 } else { 0.85 })
     }
 
     pub fn support_radius(&self) -> f64 {
@@ -793,10 +806,17 @@ impl Case {
                 format!("must be >= 0 in 1/Pa, got {}", p.compressibility),
             ));
         }
-        if !(p.surface_beta > 0.0 && p.surface_beta < 1.0) {
+        let beta = self.surface_beta();
+        if !(beta > 0.0 && beta < 1.0) {
             return Err(inv(
                 "pressure.surface_beta",
-                format!("must lie in (0, 1), got {}", p.surface_beta),
+                format!("must lie in (0, 1), got {beta}"),
+            ));
+        }
+        if !(0.0..1.0).contains(&p.surface_density) {
+            return Err(inv(
+                "pressure.surface_density",
+                format!("must lie in [0, 1), got {}", p.surface_density),
             ));
         }
         crate::pressure::Preconditioner::from_name(&p.preconditioner)?;

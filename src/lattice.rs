@@ -216,6 +216,69 @@ mod tests {
         check(Lattice::Hex, 18, 8.1746, 1.4219);
     }
 
+    /// MPS gradient of a linear field and Laplacian of a quadratic one at an interior site.
+    /// Returns (grad of x_k per axis k, lap of x_k^2 per axis k).
+    fn operators<const D: usize>(l: Lattice) -> (Vec<f64>, Vec<f64>) {
+        let dp = 0.01;
+        let re = 2.1 * dp;
+        let c = LatticeConstants::compute::<D>(l, dp, re);
+        let sites = l.sites_in_box::<D>(dp, &[0.0; D], &[-8.0 * dp; D], &[8.0 * dp; D]);
+        let ci = sites
+            .iter()
+            .min_by(|a, b| a.norm_squared().total_cmp(&b.norm_squared()))
+            .copied()
+            .unwrap();
+        let mut grad = vec![0.0; D];
+        let mut lap = vec![0.0; D];
+        for k in 0..D {
+            // phi = 3 x_k + 1 (gradient 3); psi = x_k^2 (Laplacian 2).
+            let mut g = Vector::<D>::zeros();
+            let mut ls = 0.0;
+            for s in &sites {
+                let rij = s - ci;
+                let r = rij.norm();
+                if r <= 1e-12 || r >= re {
+                    continue;
+                }
+                let w = weight(r, re);
+                let dphi = 3.0 * (s[k] - ci[k]);
+                g += rij * (dphi * w / (r * r));
+                ls += (s[k] * s[k] - ci[k] * ci[k]) * w;
+            }
+            grad[k] = g[k] * D as f64 / c.n0;
+            lap[k] = ls * 2.0 * D as f64 / (c.lambda * c.n0);
+        }
+        (grad, lap)
+    }
+
+    #[test]
+    fn operators_exact_on_isotropic_lattices() {
+        let cases: [(Lattice, (Vec<f64>, Vec<f64>)); 3] = [
+            (Lattice::Square, operators::<2>(Lattice::Square)),
+            (Lattice::Hex, operators::<2>(Lattice::Hex)),
+            (Lattice::Cubic, operators::<3>(Lattice::Cubic)),
+        ];
+        for (l, (g, lap)) in cases {
+            for k in 0..g.len() {
+                assert!((g[k] - 3.0).abs() < 1e-9, "{l:?} grad axis {k}: {}", g[k]);
+                assert!((lap[k] - 2.0).abs() < 1e-9, "{l:?} lap axis {k}: {}", lap[k]);
+            }
+        }
+    }
+
+    /// HCP's second-moment tensor is slightly anisotropic (method.md section 2): the plain
+    /// operators are off by the tabulated amounts, which the gradient-correction matrix removes.
+    #[test]
+    fn operators_on_hcp_show_known_anisotropy() {
+        let (g, lap) = operators::<3>(Lattice::Hcp);
+        for k in 0..2 {
+            assert!((lap[k] - 1.9865).abs() < 2e-3, "lap axis {k}: {}", lap[k]);
+            assert!((g[k] / 3.0 - 0.9978).abs() < 3e-3, "grad axis {k}: {}", g[k]);
+        }
+        assert!((lap[2] - 2.0270).abs() < 0.03, "lap z: {}", lap[2]);
+        assert!((g[2] - 3.0).abs() / 3.0 < 0.01, "grad z: {}", g[2]);
+    }
+
     #[test]
     fn nearest_neighbour_distance_is_spacing() {
         let dp = 0.5;

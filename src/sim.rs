@@ -413,7 +413,8 @@ impl<const D: usize> Simulation<D> {
         // 5. Number density n*, neighbour count, free surface, divergence of u*.
         timers.time(Phase::Density, || {
             let (pos, vel, kind, list) = (&self.p.pos, &self.p.vel, &self.p.kind, &self.list);
-            let beta_n0 = self.case.pressure.surface_beta * self.consts.count0 as f64;
+            let beta_n0 = self.case.surface_beta() * self.consts.count0 as f64;
+            let beta_nd = self.case.pressure.surface_density * self.consts.n0;
             self.nd[..n_owned]
                 .par_iter_mut()
                 .zip(self.count[..n_owned].par_iter_mut())
@@ -443,7 +444,7 @@ impl<const D: usize> Simulation<D> {
                     *n = nn;
                     *c = cc;
                     *dv = d * c_grad;
-                    *s = kind[i] != Kind::Dummy && (cc as f64) < beta_n0;
+                    *s = kind[i] != Kind::Dummy && ((cc as f64) < beta_n0 || nn < beta_nd);
                 });
         });
 

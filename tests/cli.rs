@@ -1,0 +1,181 @@
+//! The command line and the case format: validation messages, overrides, output safety.
+
+mod common;
+use common::*;
+use std::process::Command;
+
+use mpsflow::config::Case;
+
+fn base_case() -> String {
+    std::fs::read_to_string(root().join("cases/dam_break_2d.toml")).unwrap()
+}
+
+fn mpsflow(args: &[&str]) -> (bool, String) {
+    let o = Command::new(bin()).args(args).output().unwrap();
+    (
+        o.status.success(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        ),
+    )
+}
+
+#[test]
+fn unknown_key_is_rejected_with_its_name() {
+    let text = base_case().replace("cfl = 0.2", "cfl = 0.2\nclf = 0.3");
+    let e = Case::from_str_with(&text, &[]).unwrap_err().to_string();
+    assert!(e.contains("unknown field `clf`"), "{e}");
+}
+
+#[test]
+fn malformed_toml_is_rejected() {
+    let e = Case::from_str_with("version = 1\nname = ", &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("case file is not valid"), "{e}");
+}
+
+#[test]
+fn impossible_values_name_the_key() {
+    let cases = [
+        ("particles.spacing=-0.01", "`particles.spacing` must be a positive length"),
+        ("fluid.0.density=0", "`fluid[0].density` must be a positive density"),
+        ("region.0.fluid=\"oil\"", "unknown fluid \"oil\""),
+        ("region.0.lo=[1.0,1.0]", "box needs lo < hi"),
+        ("walls.faces=[\"-q\"]", "unknown face \"-q\""),
+        ("particles.lattice=\"hcp\"", "\"hcp\" is not a 2D lattice"),
+        ("dim=4", "`dim` must be 2 or 3"),
+        ("time.cfl=2.0", "`time.cfl` must be <= 1"),
+    ];
+    for (set, want) in cases {
+        let e = Case::from_str_with(&base_case(), &[set.to_string()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(want), "--set {set}: got \"{e}\", want \"{want}\"");
+    }
+}
+
+#[test]
+fn set_overrides_nested_keys_and_list_elements() {
+    let sets = [
+        "particles.spacing=0.002".to_string(),
+        "time.end=0.1".to_string(),
+        "fluid.0.density=998.0".to_string(),
+        "pressure.gamma=0.02".to_string(),
+    ];
+    let c = Case::from_str_with(&base_case(), &sets).unwrap();
+    assert_eq!(c.particles.spacing, 0.002);
+    assert_eq!(c.time.end, 0.1);
+    assert_eq!(c.fluids[0].density, 998.0);
+    assert_eq!(c.pressure.gamma, 0.02);
+    let e = Case::from_str_with(&base_case(), &["fluid.3.density=1".to_string()])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("index 3 is past the end"), "{e}");
+}
+
+#[test]
+fn written_case_reloads_identically() {
+    let c = Case::from_str_with(&base_case(), &[]).unwrap();
+    let text = c.to_toml().unwrap();
+    let c2 = Case::from_str_with(&text, &[]).unwrap();
+    assert_eq!(text, c2.to_toml().unwrap());
+    assert!(text.contains("surface_density"), "defaults are filled in:\n{text}");
+}
+
+#[test]
+fn check_prints_counts_and_limits() {
+    let case = root().join("cases/dam_break_2d.toml");
+    let (ok, out) = mpsflow(&["check", case.to_str().unwrap()]);
+    assert!(ok, "{out}");
+    for want in ["fluid water", "wall", "dummy", "memory estimate", "body force", "derived dt", "n0 = 8.1746"] {
+        assert!(out.contains(want), "missing \"{want}\" in:\n{out}");
+    }
+}
+
+#[test]
+fn bad_case_exits_nonzero_and_writes_nothing() {
+    let out = out_dir("bad_case");
+    let case = root().join("cases/dam_break_2d.toml");
+    let (ok, text) = mpsflow(&[
+        "run",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "particles.spacing=0",
+    ]);
+    assert!(!ok);
+    assert!(text.contains("particles.spacing"), "{text}");
+    assert!(!out.exists(), "output was written for a bad case");
+}
+
+#[test]
+fn existing_output_is_not_overwritten_without_force() {
+    let out = out_dir("no_overwrite");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("keep.txt"), "precious").unwrap();
+    let case = root().join("cases/hydrostatic_2d.toml");
+    let args = |force: bool| {
+        let mut a = vec![
+            "run".to_string(),
+            case.to_str().unwrap().to_string(),
+            "--out".into(),
+            out.to_str().unwrap().to_string(),
+            "--quiet".into(),
+            "--set".into(),
+            "time.end=0.005".into(),
+        ];
+        if force {
+            a.push("--force".into());
+        }
+        a
+    };
+    let a = args(false);
+    let (ok, text) = mpsflow(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    assert!(!ok);
+    assert!(text.contains("pass --force"), "{text}");
+    let a = args(true);
+    let (ok, text) = mpsflow(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    assert!(ok, "{text}");
+    assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "precious");
+    for f in ["case.toml", "stats.csv", "snapshots.xdmf", "summary.toml", "snapshots/snap_000000.h5"] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let stats = read_stats(&out);
+    for col in ["step", "time", "dt", "cg_iterations", "cg_residual", "max_speed", "kinetic_energy", "particles"] {
+        assert!(stats.contains_key(col), "stats.csv lacks {col}");
+    }
+    let snaps = snapshots(&out);
+    let last = snaps.last().unwrap();
+    assert!((last.time - 0.005).abs() < 1e-12);
+    assert!(last.id.windows(2).all(|w| w[0] < w[1]), "snapshot not ordered by id");
+    assert_eq!(last.position.len(), 2 * last.id.len());
+    assert!(last.kind.iter().any(|&k| k == 1) && last.kind.iter().any(|&k| k == 2));
+    assert!(last.fluid.iter().zip(&last.kind).all(|(&f, &k)| (k == 0) == (f >= 0)));
+    let xdmf = std::fs::read_to_string(out.join("snapshots.xdmf")).unwrap();
+    assert_eq!(xdmf.matches("<Grid Name=\"snapshots/").count(), snaps.len());
+}
+
+#[test]
+fn runs_under_mpirun_with_one_rank() {
+    if Command::new("mpirun").arg("--version").output().is_err() {
+        eprintln!("mpirun not installed; skipped");
+        return;
+    }
+    let out = out_dir("mpirun_np1");
+    let case = root().join("cases/hydrostatic_2d.toml");
+    let o = Command::new("mpirun")
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .args(["--oversubscribe", "--bind-to", "none", "-np", "1"])
+        .arg(bin())
+        .args(["run", case.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap(), "--set", "time.end=0.01"])
+        .output()
+        .unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{text}");
+    assert!(text.contains("1 ranks"), "{text}");
+}
