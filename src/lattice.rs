@@ -253,7 +253,8 @@ mod tests {
 
     #[test]
     fn operators_exact_on_isotropic_lattices() {
-        let cases: [(Lattice, (Vec<f64>, Vec<f64>)); 3] = [
+        type Ops = (Vec<f64>, Vec<f64>);
+        let cases: [(Lattice, Ops); 3] = [
             (Lattice::Square, operators::<2>(Lattice::Square)),
             (Lattice::Hex, operators::<2>(Lattice::Hex)),
             (Lattice::Cubic, operators::<3>(Lattice::Cubic)),
@@ -261,7 +262,11 @@ mod tests {
         for (l, (g, lap)) in cases {
             for k in 0..g.len() {
                 assert!((g[k] - 3.0).abs() < 1e-9, "{l:?} grad axis {k}: {}", g[k]);
-                assert!((lap[k] - 2.0).abs() < 1e-9, "{l:?} lap axis {k}: {}", lap[k]);
+                assert!(
+                    (lap[k] - 2.0).abs() < 1e-9,
+                    "{l:?} lap axis {k}: {}",
+                    lap[k]
+                );
             }
         }
     }
@@ -273,7 +278,11 @@ mod tests {
         let (g, lap) = operators::<3>(Lattice::Hcp);
         for k in 0..2 {
             assert!((lap[k] - 1.9865).abs() < 2e-3, "lap axis {k}: {}", lap[k]);
-            assert!((g[k] / 3.0 - 0.9978).abs() < 3e-3, "grad axis {k}: {}", g[k]);
+            assert!(
+                (g[k] / 3.0 - 0.9978).abs() < 3e-3,
+                "grad axis {k}: {}",
+                g[k]
+            );
         }
         assert!((lap[2] - 2.0270).abs() < 0.03, "lap z: {}", lap[2]);
         assert!((g[2] - 3.0).abs() / 3.0 < 0.01, "grad z: {}", g[2]);

@@ -375,7 +375,7 @@ impl<const D: usize> Simulation<D> {
 
         // 3. Neighbour search at the predicted positions.
         timers.time(Phase::Search, || {
-            if self.step % REORDER_INTERVAL == 0 {
+            if self.step.is_multiple_of(REORDER_INTERVAL) {
                 self.reorder();
             }
             self.search();

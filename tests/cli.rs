@@ -40,8 +40,14 @@ fn malformed_toml_is_rejected() {
 #[test]
 fn impossible_values_name_the_key() {
     let cases = [
-        ("particles.spacing=-0.01", "`particles.spacing` must be a positive length"),
-        ("fluid.0.density=0", "`fluid[0].density` must be a positive density"),
+        (
+            "particles.spacing=-0.01",
+            "`particles.spacing` must be a positive length",
+        ),
+        (
+            "fluid.0.density=0",
+            "`fluid[0].density` must be a positive density",
+        ),
         ("region.0.fluid=\"oil\"", "unknown fluid \"oil\""),
         ("region.0.lo=[1.0,1.0]", "box needs lo < hi"),
         ("walls.faces=[\"-q\"]", "unknown face \"-q\""),
@@ -53,7 +59,10 @@ fn impossible_values_name_the_key() {
         let e = Case::from_str_with(&base_case(), &[set.to_string()])
             .unwrap_err()
             .to_string();
-        assert!(e.contains(want), "--set {set}: got \"{e}\", want \"{want}\"");
+        assert!(
+            e.contains(want),
+            "--set {set}: got \"{e}\", want \"{want}\""
+        );
     }
 }
 
@@ -82,7 +91,10 @@ fn written_case_reloads_identically() {
     let text = c.to_toml().unwrap();
     let c2 = Case::from_str_with(&text, &[]).unwrap();
     assert_eq!(text, c2.to_toml().unwrap());
-    assert!(text.contains("surface_density"), "defaults are filled in:\n{text}");
+    assert!(
+        text.contains("surface_density"),
+        "defaults are filled in:\n{text}"
+    );
 }
 
 #[test]
@@ -90,7 +102,15 @@ fn check_prints_counts_and_limits() {
     let case = root().join("cases/dam_break_2d.toml");
     let (ok, out) = mpsflow(&["check", case.to_str().unwrap()]);
     assert!(ok, "{out}");
-    for want in ["fluid water", "wall", "dummy", "memory estimate", "body force", "derived dt", "n0 = 8.1746"] {
+    for want in [
+        "fluid water",
+        "wall",
+        "dummy",
+        "memory estimate",
+        "body force",
+        "derived dt",
+        "n0 = 8.1746",
+    ] {
         assert!(out.contains(want), "missing \"{want}\" in:\n{out}");
     }
 }
@@ -140,21 +160,46 @@ fn existing_output_is_not_overwritten_without_force() {
     let a = args(true);
     let (ok, text) = mpsflow(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>());
     assert!(ok, "{text}");
-    assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "precious");
-    for f in ["case.toml", "stats.csv", "snapshots.xdmf", "summary.toml", "snapshots/snap_000000.h5"] {
+    assert_eq!(
+        std::fs::read_to_string(out.join("keep.txt")).unwrap(),
+        "precious"
+    );
+    for f in [
+        "case.toml",
+        "stats.csv",
+        "snapshots.xdmf",
+        "summary.toml",
+        "snapshots/snap_000000.h5",
+    ] {
         assert!(out.join(f).exists(), "{f} missing");
     }
     let stats = read_stats(&out);
-    for col in ["step", "time", "dt", "cg_iterations", "cg_residual", "max_speed", "kinetic_energy", "particles"] {
+    for col in [
+        "step",
+        "time",
+        "dt",
+        "cg_iterations",
+        "cg_residual",
+        "max_speed",
+        "kinetic_energy",
+        "particles",
+    ] {
         assert!(stats.contains_key(col), "stats.csv lacks {col}");
     }
     let snaps = snapshots(&out);
     let last = snaps.last().unwrap();
     assert!((last.time - 0.005).abs() < 1e-12);
-    assert!(last.id.windows(2).all(|w| w[0] < w[1]), "snapshot not ordered by id");
+    assert!(
+        last.id.windows(2).all(|w| w[0] < w[1]),
+        "snapshot not ordered by id"
+    );
     assert_eq!(last.position.len(), 2 * last.id.len());
-    assert!(last.kind.iter().any(|&k| k == 1) && last.kind.iter().any(|&k| k == 2));
-    assert!(last.fluid.iter().zip(&last.kind).all(|(&f, &k)| (k == 0) == (f >= 0)));
+    assert!(last.kind.contains(&1) && last.kind.contains(&2));
+    assert!(last
+        .fluid
+        .iter()
+        .zip(&last.kind)
+        .all(|(&f, &k)| (k == 0) == (f >= 0)));
     let xdmf = std::fs::read_to_string(out.join("snapshots.xdmf")).unwrap();
     assert_eq!(xdmf.matches("<Grid Name=\"snapshots/").count(), snaps.len());
 }
@@ -172,10 +217,22 @@ fn runs_under_mpirun_with_one_rank() {
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         .args(["--oversubscribe", "--bind-to", "none", "-np", "1"])
         .arg(bin())
-        .args(["run", case.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap(), "--set", "time.end=0.01"])
+        .args([
+            "run",
+            case.to_str().unwrap(),
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "time.end=0.01",
+        ])
         .output()
         .unwrap();
-    let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(o.status.success(), "{text}");
     assert!(text.contains("1 ranks"), "{text}");
 }

@@ -59,14 +59,22 @@ fn hydrostatic_errors(case: &str, name: &str, layer: f64) -> Vec<(f64, f64)> {
     run_case(case, &out, &[]);
     let stats = read_stats(&out);
     let n = &stats["particles"];
-    assert!(n.iter().all(|&x| x == n[0]), "particles lost: {:?} -> {:?}", n[0], n.last());
+    assert!(
+        n.iter().all(|&x| x == n[0]),
+        "particles lost: {:?} -> {:?}",
+        n[0],
+        n.last()
+    );
     let (prof, _h) = pressure_profile(&out, 1.0, layer);
     let rho_g = 1000.0 * 9.81;
     let mut errs = Vec::new();
     for &(depth, p, _) in prof.iter().skip(2) {
         let exact = rho_g * depth;
         let err = (p - exact) / exact;
-        eprintln!("{name}: depth {depth:.4} m  p {p:10.2} Pa  exact {exact:10.2} Pa  err {:+.2}%", 100.0 * err);
+        eprintln!(
+            "{name}: depth {depth:.4} m  p {p:10.2} Pa  exact {exact:10.2} Pa  err {:+.2}%",
+            100.0 * err
+        );
         errs.push((depth, err));
     }
     errs
@@ -89,7 +97,11 @@ fn hydrostatic_2d_pressure_within_3_percent() {
 #[test]
 #[ignore = "known gap: 3D pressure is 8.5% low at the third layer (docs/validation.md)"]
 fn hydrostatic_3d_pressure_within_3_percent() {
-    let errs = hydrostatic_errors("hydrostatic_3d.toml", "hydrostatic_3d_strict", HCP_LAYER * 0.01);
+    let errs = hydrostatic_errors(
+        "hydrostatic_3d.toml",
+        "hydrostatic_3d_strict",
+        HCP_LAYER * 0.01,
+    );
     let worst = errs.iter().map(|e| e.1.abs()).fold(0.0, f64::max);
     assert!(worst < 0.03, "worst error {:.2}% (limit 3%)", 100.0 * worst);
 }
@@ -103,21 +115,32 @@ fn hydrostatic_3d_no_loss_and_deep_pressure_within_3_percent() {
     let deep: Vec<_> = errs.iter().filter(|e| e.0 >= 5.0 * layer - 1e-9).collect();
     assert!(deep.len() > 10);
     let worst = deep.iter().map(|e| e.1.abs()).fold(0.0, f64::max);
-    eprintln!("hydrostatic_3d: worst error from the sixth layer down {:.2}%", 100.0 * worst);
-    assert!(worst < 0.03, "worst deep error {:.2}% (limit 3%)", 100.0 * worst);
+    eprintln!(
+        "hydrostatic_3d: worst error from the sixth layer down {:.2}%",
+        100.0 * worst
+    );
+    assert!(
+        worst < 0.03,
+        "worst deep error {:.2}% (limit 3%)",
+        100.0 * worst
+    );
 }
 /// Surge front against the data: the largest relative error of Z over the tabulated T <= t_max.
 fn dam_break_error(out: &std::path::Path, dp: f64) -> (f64, Vec<(f64, f64, f64)>) {
     let stats = read_stats(out);
     let l = 0.146;
-    let tscale = (2.0 * 9.81 / l as f64).sqrt();
+    let tscale = (2.0 * 9.81 / l).sqrt();
     let t = &stats["time"];
     let x = &stats["fluid_max_x"];
     let mut worst: f64 = 0.0;
     let mut rows = Vec::new();
     for &(tt, z) in DAM_BREAK.iter().filter(|r| r.0 <= 3.0) {
         let k = (0..t.len())
-            .min_by(|&a, &b| (t[a] * tscale - tt).abs().total_cmp(&(t[b] * tscale - tt).abs()))
+            .min_by(|&a, &b| {
+                (t[a] * tscale - tt)
+                    .abs()
+                    .total_cmp(&(t[b] * tscale - tt).abs())
+            })
             .unwrap();
         let zs = (x[k] + 0.5 * dp) / l;
         worst = worst.max((zs - z).abs() / z);
@@ -131,7 +154,10 @@ fn run_dam_break(case: &str, name: &str, dp: f64) -> (f64, Vec<(f64, f64, f64)>)
     run_case(case, &out, &[]);
     let (worst, rows) = dam_break_error(&out, dp);
     for &(t, z, zs) in &rows {
-        eprintln!("{name}: T {t:.3}  Z data {z:.3}  Z sim {zs:.3}  err {:+.1}%", 100.0 * (zs - z) / z);
+        eprintln!(
+            "{name}: T {t:.3}  Z data {z:.3}  Z sim {zs:.3}  err {:+.1}%",
+            100.0 * (zs - z) / z
+        );
     }
     eprintln!("{name}: worst error {:.1}%", 100.0 * worst);
     // Physical bounds that must hold whatever the accuracy: the front advances, and no faster
@@ -139,7 +165,10 @@ fn run_dam_break(case: &str, name: &str, dp: f64) -> (f64, Vec<(f64, f64, f64)>)
     let mut last = 0.0;
     for &(t, _, zs) in &rows {
         assert!(zs >= last - 1e-9, "front moved back at T = {t}");
-        assert!(zs <= 1.0 + 2.0 * t + 0.05, "front faster than Ritter at T = {t}: {zs}");
+        assert!(
+            zs <= 1.0 + 2.0 * t + 0.05,
+            "front faster than Ritter at T = {t}: {zs}"
+        );
         last = zs;
     }
     (worst, rows)
@@ -151,7 +180,11 @@ fn run_dam_break(case: &str, name: &str, dp: f64) -> (f64, Vec<(f64, f64, f64)>)
 #[ignore = "known gap: dam-break front 18% ahead of the data at T = 2.7 (docs/validation.md)"]
 fn dam_break_2d_front_within_10_percent() {
     let (worst, _) = run_dam_break("dam_break_2d.toml", "dam_break_2d_strict", 0.004);
-    assert!(worst < 0.10, "surge front off by {:.1}% (limit 10%)", 100.0 * worst);
+    assert!(
+        worst < 0.10,
+        "surge front off by {:.1}% (limit 10%)",
+        100.0 * worst
+    );
 }
 
 #[test]

@@ -85,6 +85,9 @@ pub struct PpeSystem {
     pub particle_of: Vec<u32>,
 }
 
+/// Rows of one chunk: counts, columns, values, diagonal, right-hand side.
+type RowsChunk = (Vec<u32>, Vec<u32>, Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// True where particle i carries a pressure unknown.
 #[inline(always)]
 pub fn is_unknown(kind: Kind, surface: bool) -> bool {
@@ -116,7 +119,7 @@ impl PpeSystem {
         let dt2 = prm.dt * prm.dt;
         let row_of = &self.row_of;
         let particle_of = &self.particle_of;
-        let parts: Vec<(Vec<u32>, Vec<u32>, Vec<f64>, Vec<f64>, Vec<f64>)> = (0..nchunk)
+        let parts: Vec<RowsChunk> = (0..nchunk)
             .into_par_iter()
             .map(|c| {
                 let lo = c * CHUNK;
@@ -126,8 +129,8 @@ impl PpeSystem {
                 let mut vals = Vec::with_capacity((hi - lo) * 48);
                 let mut diag = Vec::with_capacity(hi - lo);
                 let mut rhs = Vec::with_capacity(hi - lo);
-                for r in lo..hi {
-                    let i = particle_of[r] as usize;
+                for &pr in &particle_of[lo..hi] {
+                    let i = pr as usize;
                     let pi = inp.pos[i];
                     let rho_i = inp.rho[i];
                     let mut d = prm.alpha / dt2;
