@@ -128,7 +128,7 @@ fn hydrostatic_3d_no_loss_and_deep_pressure_within_3_percent() {
 /// Surge front against the data: the largest relative error of Z over the tabulated T <= t_max.
 fn dam_break_error(out: &std::path::Path, dp: f64) -> (f64, Vec<(f64, f64, f64)>) {
     let stats = read_stats(out);
-    let l = 0.146;
+    let l: f64 = 0.146;
     let tscale = (2.0 * 9.81 / l).sqrt();
     let t = &stats["time"];
     let x = &stats["fluid_max_x"];
