@@ -175,6 +175,12 @@ pub struct PressureCfg {
     /// Pressure gradient: "pmin" (Koshizuka & Oka, stabilising) | "consistent" (p_i subtracted).
     #[serde(default = "default_gradient")]
     pub gradient: String,
+    /// PPE source: "mixed" (Tanaka & Masunaga) | "pnd" (number density only, weight gamma).
+    #[serde(default = "default_source")]
+    pub source: String,
+    /// Set negative pressures to zero after the solve (single-phase free-surface practice).
+    #[serde(default)]
+    pub clamp_negative: bool,
 }
 
 fn default_gamma() -> f64 {
@@ -192,6 +198,9 @@ fn default_beta_density() -> f64 {
 fn default_precond() -> String {
     "jacobi".into()
 }
+fn default_source() -> String {
+    "mixed".into()
+}
 fn default_gradient() -> String {
     "pmin".into()
 }
@@ -207,6 +216,8 @@ impl Default for PressureCfg {
             surface_density: default_beta_density(),
             preconditioner: default_precond(),
             gradient: default_gradient(),
+            source: default_source(),
+            clamp_negative: false,
         }
     }
 }
@@ -821,6 +832,7 @@ impl Case {
         }
         crate::pressure::Preconditioner::from_name(&p.preconditioner)?;
         crate::pressure::GradientScheme::from_name(&p.gradient)?;
+        crate::pressure::SourceScheme::from_name(&p.source)?;
         let c = &self.collision;
         if !(c.distance > 0.0 && c.distance < 1.0) {
             return Err(inv(

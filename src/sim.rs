@@ -17,7 +17,7 @@ use crate::output::{prepare_dir, Output, SnapshotData};
 use crate::particles::{Kind, Particles};
 use crate::pressure::cg::CgWork;
 use crate::pressure::ppe::{PpeInputs, PpeSystem};
-use crate::pressure::{self, GradientScheme, PpeParams, Preconditioner};
+use crate::pressure::{self, GradientScheme, PpeParams, Preconditioner, SourceScheme};
 use crate::scene::{Scene, SceneCounts};
 use crate::timers::{Phase, Timers, PHASES};
 use crate::timestep::DtLimits;
@@ -132,6 +132,7 @@ pub struct Simulation<const D: usize> {
     count: Vec<u32>,
     div: Vec<f64>,
     surface: Vec<bool>,
+    phat: Vec<f64>,
     scratch: Vec<Vector<D>>,
     list: NeighborList,
     ppe: PpeSystem,
@@ -145,6 +146,7 @@ pub struct Simulation<const D: usize> {
     faces: Vec<Face>,
     nu_max: f64,
     grad: GradientScheme,
+    source: SourceScheme,
     precond: Preconditioner,
     collision: Option<Collision>,
     pub time: f64,
@@ -200,6 +202,7 @@ impl<const D: usize> Simulation<D> {
         let nu_max = fl.iter().map(|f| f.viscosity).fold(0.0, f64::max);
         let faces = case.faces()?;
         let grad = GradientScheme::from_name(&case.pressure.gradient)?;
+        let source = SourceScheme::from_name(&case.pressure.source)?;
         let precond = Preconditioner::from_name(&case.pressure.preconditioner)?;
         let collision = case.collision.enabled.then_some(Collision {
             distance: case.collision.distance * dp,
@@ -214,6 +217,7 @@ impl<const D: usize> Simulation<D> {
             count: vec![0; n],
             div: vec![0.0; n],
             surface: vec![false; n],
+            phat: vec![0.0; n],
             scratch: vec![Vector::<D>::zeros(); n],
             list: NeighborList::default(),
             ppe: PpeSystem::default(),
@@ -227,6 +231,7 @@ impl<const D: usize> Simulation<D> {
             faces,
             nu_max,
             grad,
+            source,
             precond,
             collision,
             time: 0.0,
@@ -452,7 +457,8 @@ impl<const D: usize> Simulation<D> {
         let prm = PpeParams {
             c_lap,
             n0: self.consts.n0,
-            gamma: self.case.pressure.gamma,
+            div_weight: self.source.weights(self.case.pressure.gamma).0,
+            pnd_weight: self.source.weights(self.case.pressure.gamma).1,
             dt,
             alpha: self.case.pressure.compressibility,
             re,
@@ -508,7 +514,26 @@ impl<const D: usize> Simulation<D> {
                 &self.rho,
                 &self.list,
             );
-            let pmin = self.grad == GradientScheme::Pmin;
+            // Local minimum pressure of every owned particle (its neighbourhood and itself).
+            let scheme = self.grad;
+            self.phat[..n_owned]
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(MIN_LEN)
+                .for_each(|(i, ph)| {
+                    let pi = pos[i];
+                    let mut m = pres[i];
+                    if scheme != GradientScheme::Consistent {
+                        for &j in list.of(i) {
+                            let j = j as usize;
+                            if pres[j] < m && (pos[j] - pi).norm_squared() < re * re {
+                                m = pres[j];
+                            }
+                        }
+                    }
+                    *ph = m;
+                });
+            let phat = &self.phat;
             self.scratch[..n_owned]
                 .par_iter_mut()
                 .enumerate()
@@ -519,18 +544,8 @@ impl<const D: usize> Simulation<D> {
                         return;
                     }
                     let pi = pos[i];
-                    let nb = list.of(i);
-                    let mut phat = pres[i];
-                    if pmin {
-                        for &j in nb {
-                            let j = j as usize;
-                            if pres[j] < phat && (pos[j] - pi).norm_squared() < re * re {
-                                phat = pres[j];
-                            }
-                        }
-                    }
                     let mut a = Vector::<D>::zeros();
-                    for &j in nb {
+                    for &j in list.of(i) {
                         let j = j as usize;
                         let rij = pos[j] - pi;
                         let r2 = rij.norm_squared();
@@ -540,7 +555,7 @@ impl<const D: usize> Simulation<D> {
                         }
                         let w = re / r - 1.0;
                         let beta = 2.0 / (rho[i] + rho[j]);
-                        a += rij * (beta * (pres[j] - phat) * w / r2);
+                        a += rij * (beta * (pres[j] - phat[i]) * w / r2);
                     }
                     *du = a * (-c_grad * dt);
                 });
@@ -563,7 +578,12 @@ impl<const D: usize> Simulation<D> {
         for i in 0..n_owned {
             let r = self.ppe.row_of[i];
             if r != u32::MAX {
-                self.p.pressure[i] = self.x[r as usize];
+                let p = self.x[r as usize];
+                self.p.pressure[i] = if self.case.pressure.clamp_negative {
+                    p.max(0.0)
+                } else {
+                    p
+                };
             } else if self.p.kind[i] != Kind::Dummy {
                 self.p.pressure[i] = 0.0;
             }

@@ -14,6 +14,38 @@ pub use precond::Preconditioner;
 
 use rayon::prelude::*;
 
+use crate::error::CaseError;
+
+/// Source term of the pressure Poisson equation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SourceScheme {
+    /// Tanaka & Masunaga (2010): (1 - gamma) div(u*) / dt - gamma / dt^2 (n* / n0 - 1).
+    Mixed,
+    /// Koshizuka & Oka (1996) number density only, relaxed: -gamma / dt^2 (n* / n0 - 1).
+    Pnd,
+}
+
+impl SourceScheme {
+    pub fn from_name(name: &str) -> Result<SourceScheme, CaseError> {
+        match name {
+            "mixed" => Ok(SourceScheme::Mixed),
+            "pnd" => Ok(SourceScheme::Pnd),
+            other => Err(CaseError::Invalid {
+                key: "pressure.source".into(),
+                msg: format!("unknown PPE source \"{other}\"; available: \"mixed\", \"pnd\""),
+            }),
+        }
+    }
+
+    /// (divergence weight, number-density weight) for the given gamma.
+    pub fn weights(self, gamma: f64) -> (f64, f64) {
+        match self {
+            SourceScheme::Mixed => (1.0 - gamma, gamma),
+            SourceScheme::Pnd => (0.0, gamma),
+        }
+    }
+}
+
 /// Fixed-size chunks for deterministic parallel sums: the partial sums are combined in chunk
 /// order, so the result does not depend on the number of threads.
 pub const SUM_CHUNK: usize = 4096;

@@ -56,7 +56,10 @@ pub struct PpeParams {
     /// 2d / (lambda n0) [1/m^2].
     pub c_lap: f64,
     pub n0: f64,
-    pub gamma: f64,
+    /// Weight of the divergence term: 1 - gamma (mixed source) or 0 (PND source).
+    pub div_weight: f64,
+    /// Weight gamma of the number-density term.
+    pub pnd_weight: f64,
     pub dt: f64,
     /// Quasi-compressibility [1/Pa].
     pub alpha: f64,
@@ -155,8 +158,8 @@ impl PpeSystem {
                     }
                     counts.push((cols.len() - before) as u32);
                     diag.push(d);
-                    let s = (1.0 - prm.gamma) * inp.div[i] / prm.dt
-                        - prm.gamma / dt2 * (inp.n[i] / prm.n0 - 1.0);
+                    let s = prm.div_weight * inp.div[i] / prm.dt
+                        - prm.pnd_weight / dt2 * (inp.n[i] / prm.n0 - 1.0);
                     rhs.push(-s);
                 }
                 (counts, cols, vals, diag, rhs)
