@@ -156,13 +156,15 @@ impl<const D: usize> CellGrid<D> {
 }
 
 /// Builds the neighbour list of the first `n_owned` particles of `pos` against all of `pos`
-/// for the search radius `radius`.
+/// for the search radius `radius`. Particles with `needs_row(i) == false` get an empty row
+/// (they are still found as neighbours of others).
 pub fn build_list<const D: usize>(
     pos: &[Vector<D>],
     n_owned: usize,
     radius: f64,
     grid: &CellGrid<D>,
     list: &mut NeighborList,
+    needs_row: impl Fn(usize) -> bool + Sync,
 ) {
     const CHUNK: usize = 1024;
     let r2 = radius * radius;
@@ -177,6 +179,10 @@ pub fn build_list<const D: usize>(
             for i in lo..hi {
                 let pi = pos[i];
                 let before = idx.len();
+                if !needs_row(i) {
+                    counts.push(0);
+                    continue;
+                }
                 grid.for_each_candidate(&pi, |j| {
                     if j as usize != i && (pos[j as usize] - pi).norm_squared() < r2 {
                         idx.push(j);
@@ -224,8 +230,9 @@ mod tests {
         let r = 0.21;
         let grid = CellGrid::build(&pos, r);
         let mut list = NeighborList::default();
-        build_list(&pos, 500, r, &grid, &mut list);
-        for i in 0..500 {
+        build_list(&pos, 500, r, &grid, &mut list, |i| i != 7);
+        assert!(list.of(7).is_empty());
+        for i in (0..500).filter(|&i| i != 7) {
             let mut got: Vec<u32> = list.of(i).to_vec();
             got.sort();
             let want: Vec<u32> = (0..pos.len() as u32)

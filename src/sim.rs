@@ -308,7 +308,16 @@ impl<const D: usize> Simulation<D> {
 
     fn search(&mut self) {
         let grid = CellGrid::build(&self.p.pos, self.re);
-        build_list(&self.p.pos, self.p.n_owned, self.re, &grid, &mut self.list);
+        // Dummy particles need no neighbours of their own: they only serve as neighbours.
+        let kind = &self.p.kind;
+        build_list(
+            &self.p.pos,
+            self.p.n_owned,
+            self.re,
+            &grid,
+            &mut self.list,
+            |i| kind[i] != Kind::Dummy,
+        );
     }
 
     fn c_lap(&self) -> f64 {
@@ -432,6 +441,7 @@ impl<const D: usize> Simulation<D> {
                     let ui = vel[i];
                     let mut nn = 0.0;
                     let mut cc = 0u32;
+                    let mut fluid_nb = false;
                     let mut d = 0.0;
                     for &j in list.of(i) {
                         let j = j as usize;
@@ -444,12 +454,19 @@ impl<const D: usize> Simulation<D> {
                         let w = re / r - 1.0;
                         nn += w;
                         cc += 1;
+                        fluid_nb |= kind[j] == Kind::Fluid;
                         d += (vel[j] - ui).dot(&rij) * w / r2;
                     }
                     *n = nn;
                     *c = cc;
                     *dv = d * c_grad;
-                    *s = kind[i] != Kind::Dummy && ((cc as f64) < beta_n0 || nn < beta_nd);
+                    // A wall particle with no fluid within r_e acts on nothing: it takes
+                    // p = 0 like the free surface and leaves the pressure solve.
+                    *s = match kind[i] {
+                        Kind::Dummy => false,
+                        Kind::Wall if !fluid_nb => true,
+                        _ => (cc as f64) < beta_n0 || nn < beta_nd,
+                    };
                 });
         });
 
