@@ -162,11 +162,11 @@ pub struct PressureCfg {
     #[serde(default)]
     pub compressibility: f64,
     /// Free-surface judgement: a particle with fewer than beta * N0 neighbours is on the surface.
-    /// Default 0.85 in 3D (seed eq. 11) and 0.80 in 2D, where 0.85 would also flag the second
-    /// row of a hexagonal lattice (15 of 18 neighbours).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub surface_beta: Option<f64>,
-    /// ... or whose number density is below surface_density * n0 (0 disables this test).
+    /// Free-surface judgement (seed eq. 11): fewer than surface_beta * N0 neighbours.
+    #[serde(default = "default_beta")]
+    pub surface_beta: f64,
+    /// ... or whose number density is below surface_density * n0 (0, the default, disables
+    /// this test; 0.97 is the classic PND criterion of Koshizuka & Oka).
     #[serde(default = "default_beta_density")]
     pub surface_density: f64,
     /// "jacobi"
@@ -192,8 +192,11 @@ fn default_tol() -> f64 {
 fn default_max_iter() -> usize {
     20_000
 }
+fn default_beta() -> f64 {
+    0.85
+}
 fn default_beta_density() -> f64 {
-    0.9
+    0.0
 }
 fn default_precond() -> String {
     "jacobi".into()
@@ -212,7 +215,7 @@ impl Default for PressureCfg {
             tolerance: default_tol(),
             max_iterations: default_max_iter(),
             compressibility: 0.0,
-            surface_beta: None,
+            surface_beta: default_beta(),
             surface_density: default_beta_density(),
             preconditioner: default_precond(),
             gradient: default_gradient(),
@@ -426,13 +429,6 @@ impl Case {
 
     pub fn lattice(&self) -> Result<Lattice, CaseError> {
         Lattice::from_name(&self.particles.lattice, self.dim)
-    }
-
-    /// The free-surface judgement coefficient beta of seed eq. 11, with its default.
-    pub fn surface_beta(&self) -> f64 {
-        self.pressure
-            .surface_beta
-            .unwrap_or(if self.dim == 2 { 0.80 } else { 0.85 })
     }
 
     pub fn support_radius(&self) -> f64 {
@@ -817,7 +813,7 @@ impl Case {
                 format!("must be >= 0 in 1/Pa, got {}", p.compressibility),
             ));
         }
-        let beta = self.surface_beta();
+        let beta = p.surface_beta;
         if !(beta > 0.0 && beta < 1.0) {
             return Err(inv(
                 "pressure.surface_beta",

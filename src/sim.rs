@@ -427,7 +427,7 @@ impl<const D: usize> Simulation<D> {
         // 5. Number density n*, neighbour count, free surface, divergence of u*.
         timers.time(Phase::Density, || {
             let (pos, vel, kind, list) = (&self.p.pos, &self.p.vel, &self.p.kind, &self.list);
-            let beta_n0 = self.case.surface_beta() * self.consts.count0 as f64;
+            let beta_n0 = self.case.pressure.surface_beta * self.consts.count0 as f64;
             let beta_nd = self.case.pressure.surface_density * self.consts.n0;
             self.nd[..n_owned]
                 .par_iter_mut()
@@ -441,7 +441,6 @@ impl<const D: usize> Simulation<D> {
                     let ui = vel[i];
                     let mut nn = 0.0;
                     let mut cc = 0u32;
-                    let mut fluid_nb = false;
                     let mut d = 0.0;
                     for &j in list.of(i) {
                         let j = j as usize;
@@ -454,19 +453,12 @@ impl<const D: usize> Simulation<D> {
                         let w = re / r - 1.0;
                         nn += w;
                         cc += 1;
-                        fluid_nb |= kind[j] == Kind::Fluid;
                         d += (vel[j] - ui).dot(&rij) * w / r2;
                     }
                     *n = nn;
                     *c = cc;
                     *dv = d * c_grad;
-                    // A wall particle with no fluid within r_e acts on nothing: it takes
-                    // p = 0 like the free surface and leaves the pressure solve.
-                    *s = match kind[i] {
-                        Kind::Dummy => false,
-                        Kind::Wall if !fluid_nb => true,
-                        _ => (cc as f64) < beta_n0 || nn < beta_nd,
-                    };
+                    *s = kind[i] != Kind::Dummy && ((cc as f64) < beta_n0 || nn < beta_nd);
                 });
         });
 
