@@ -93,9 +93,9 @@ fn hydrostatic_2d_pressure_within_3_percent() {
     assert!(worst < 0.03, "worst error {:.2}% (limit 3%)", 100.0 * worst);
 }
 
-/// The criterion in 3D. Known gap: 8.5% at the third layer (docs/validation.md).
+/// The criterion in 3D. Known gap: about 8% low at the third layer (docs/validation.md).
 #[test]
-#[ignore = "known gap: 3D pressure is 8.5% low at the third layer (docs/validation.md)"]
+#[ignore = "known gap: 3D pressure is about 8% low at the third layer (docs/validation.md)"]
 fn hydrostatic_3d_pressure_within_3_percent() {
     let errs = hydrostatic_errors(
         "hydrostatic_3d.toml",
@@ -175,9 +175,9 @@ fn run_dam_break(case: &str, name: &str, dp: f64) -> (f64, Vec<(f64, f64, f64)>)
 }
 
 /// The criterion: within 10% of the data for T <= 3 at L/36.
-/// Known gap: 18% at T = 2.7 (docs/validation.md).
+/// Known gap: 16% at T = 2.7 (docs/validation.md).
 #[test]
-#[ignore = "known gap: dam-break front 18% ahead of the data at T = 2.7 (docs/validation.md)"]
+#[ignore = "known gap: dam-break front 16% ahead of the data at T = 2.7 (docs/validation.md)"]
 fn dam_break_2d_front_within_10_percent() {
     let (worst, _) = run_dam_break("dam_break_2d.toml", "dam_break_2d_strict", 0.004);
     assert!(
