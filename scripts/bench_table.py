@@ -12,9 +12,11 @@ from pathlib import Path
 # (column heading, summary key, format); keys under us_per_particle_step are "us.<key>"
 COLUMNS = [
     ("particles", "particles", "{:.0f}"),
+    ("fluid", "fluid_particles", "{:.0f}"),
     ("steps", "steps", "{:.0f}"),
     ("cg_iter", "cg_mean_iterations", "{:.1f}"),
     ("total", "us.total", "{:.3f}"),
+    ("per_fluid", "per_fluid", "{:.3f}"),
     ("non_press", "us.non_pressure", "{:.3f}"),
     ("search", "us.search", "{:.3f}"),
     ("explicit", "us.explicit", "{:.3f}"),
@@ -27,6 +29,9 @@ COLUMNS = [
 
 
 def value(summary, key):
+    if key == "per_fluid":  # whole step per fluid particle-step
+        us = summary["us_per_particle_step"]["total"]
+        return us * summary["particles"] / summary["fluid_particles"]
     if key.startswith("us."):
         return summary["us_per_particle_step"][key[3:]]
     return summary[key]
@@ -53,7 +58,8 @@ def main(argv):
     head = ["case", "d_p", "threads"] + [c[0] for c in COLUMNS]
     text = [[r[0], r[1], r[2]] + [f.format(v) for (_, _, f), v in zip(COLUMNS, r[3:])] for r in rows]
     widths = [max(len(x) for x in col) for col in zip(head, *text)]
-    print("medians; times in us per particle-step")
+    print("medians; times in us per particle-step (all particles: fluid, wall, dummy);")
+    print("per_fluid: the whole step per fluid particle-step")
     for line in [head] + text:
         print("  ".join(x.rjust(w) if i > 0 else x.ljust(w) for i, (x, w) in enumerate(zip(line, widths))))
     if csv_path:

@@ -236,3 +236,29 @@ fn runs_under_mpirun_with_one_rank() {
     assert!(o.status.success(), "{text}");
     assert!(text.contains("1 ranks"), "{text}");
 }
+
+#[test]
+fn results_do_not_depend_on_thread_count() {
+    // 14,441 particles: several 4096-row chunks in every parallel sum.
+    let case = root().join("cases/dam_break_2d.toml");
+    let mut stats = Vec::new();
+    for t in ["1", "2"] {
+        let out = out_dir(&format!("threads_{t}"));
+        let (ok, text) = mpsflow(&[
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--threads",
+            t,
+            "--set",
+            "time.end=0.03",
+            "--set",
+            "particles.spacing=0.002",
+        ]);
+        assert!(ok, "{text}");
+        stats.push(std::fs::read_to_string(out.join("stats.csv")).unwrap());
+    }
+    assert_eq!(stats[0], stats[1], "1 and 2 threads differ");
+}
