@@ -178,6 +178,9 @@ pub struct PressureCfg {
     /// PPE source: "mixed" (Tanaka & Masunaga) | "pnd" (number density only, weight gamma).
     #[serde(default = "default_source")]
     pub source: String,
+    /// Gradient-correction matrix (Khayyer & Gotoh 2011) on particles off the free surface.
+    #[serde(default)]
+    pub gradient_correction: bool,
     /// Set negative pressures to zero after the solve (single-phase free-surface practice).
     #[serde(default)]
     pub clamp_negative: bool,
@@ -221,6 +224,7 @@ impl Default for PressureCfg {
             gradient: default_gradient(),
             source: default_source(),
             clamp_negative: false,
+            gradient_correction: false,
         }
     }
 }

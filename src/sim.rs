@@ -24,6 +24,8 @@ use crate::timestep::DtLimits;
 use crate::viscosity::ViscosityModel;
 use crate::Vector;
 
+type Matrix<const D: usize> = nalgebra::SMatrix<f64, D, D>;
+
 /// Particles are re-sorted by cell every this many steps, for memory locality.
 const REORDER_INTERVAL: u64 = 25;
 /// Minimum number of particles a rayon task handles.
@@ -543,6 +545,10 @@ impl<const D: usize> Simulation<D> {
                     *ph = m;
                 });
             let phat = &self.phat;
+            let surface = &self.surface;
+            let correct_grad = self.case.pressure.gradient_correction;
+            let n0 = self.consts.n0;
+            let d_f = D as f64;
             self.scratch[..n_owned]
                 .par_iter_mut()
                 .enumerate()
@@ -554,6 +560,9 @@ impl<const D: usize> Simulation<D> {
                     }
                     let pi = pos[i];
                     let mut a = Vector::<D>::zeros();
+                    let mut m = Matrix::<D>::zeros();
+                    let mut near_surface = surface[i];
+                    let mut a_stab = Vector::<D>::zeros();
                     for &j in list.of(i) {
                         let j = j as usize;
                         let rij = pos[j] - pi;
@@ -564,9 +573,27 @@ impl<const D: usize> Simulation<D> {
                         }
                         let w = re / r - 1.0;
                         let beta = 2.0 / (rho[i] + rho[j]);
-                        a += rij * (beta * (pres[j] - phat[i]) * w / r2);
+                        let f = beta * w / r2;
+                        a += rij * (f * (pres[j] - pres[i]));
+                        a_stab += rij * f;
+                        if correct_grad {
+                            m += rij * rij.transpose() * (w / r2);
+                            near_surface |= surface[j];
+                        }
                     }
-                    *du = a * (-c_grad * dt);
+                    // Gradient correction (Khayyer & Gotoh 2011) of the part that is linear in
+                    // p: C_i = [(1/n0) sum w r r^T / r^2]^-1 in place of d I, on particles with
+                    // no free-surface neighbour and a well-conditioned C_i (diagonal in
+                    // (0, 2d)); the stabilising p_i - phat_i part keeps d I.
+                    let c = if correct_grad && !near_surface {
+                        (m / n0)
+                            .try_inverse()
+                            .filter(|c| (0..D).all(|k| c[(k, k)] > 0.0 && c[(k, k)] < 2.0 * d_f))
+                            .unwrap_or_else(|| Matrix::<D>::identity() * d_f)
+                    } else {
+                        Matrix::<D>::identity() * d_f
+                    };
+                    *du = (c * a + a_stab * ((pres[i] - phat[i]) * d_f)) * (-dt / n0);
                 });
             for i in 0..n_owned {
                 let du = self.scratch[i];

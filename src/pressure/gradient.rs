@@ -6,6 +6,10 @@
 //!   stabilising, not exact for a linear field;
 //! - `Consistent`: phat_i = p_i: zero for a constant pressure, exact for a linear one on a
 //!   symmetric lattice.
+//!
+//! With `pressure.gradient_correction`, the part linear in p, sum beta_ij (p_j - p_i) ...,
+//! is multiplied by the correction matrix of Khayyer & Gotoh (2011) instead of d I on
+//! particles away from the free surface (see `Simulation::advance`).
 
 use crate::error::CaseError;
 
