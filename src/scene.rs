@@ -27,9 +27,9 @@ pub struct SceneCounts {
     pub dummy: usize,
 }
 
-impl<const D: usize> Scene<D> {
-    pub fn counts(&self, nfluid: usize) -> SceneCounts {
-        let p = &self.particles;
+impl SceneCounts {
+    /// Counts the owned particles of `p` by fluid and kind.
+    pub fn of<const D: usize>(p: &Particles<D>, nfluid: usize) -> SceneCounts {
         let mut per_fluid = vec![0; nfluid];
         for i in 0..p.n_owned {
             if p.kind[i] == Kind::Fluid {
@@ -42,7 +42,9 @@ impl<const D: usize> Scene<D> {
             dummy: p.count(Kind::Dummy),
         }
     }
+}
 
+impl<const D: usize> Scene<D> {
     pub fn build(case: &Case) -> Result<Scene<D>, SimError> {
         let lattice = case.lattice()?;
         let dp = case.particles.spacing;

@@ -257,19 +257,7 @@ impl<const D: usize> Simulation<D> {
     }
 
     pub fn report(&self) -> CaseReport {
-        let scene_counts = {
-            let mut per_fluid = vec![0; self.case.fluids.len()];
-            for i in 0..self.p.n_owned {
-                if self.p.kind[i] == Kind::Fluid {
-                    per_fluid[self.p.fluid[i] as usize] += 1;
-                }
-            }
-            SceneCounts {
-                per_fluid,
-                wall: self.p.count(Kind::Wall),
-                dummy: self.p.count(Kind::Dummy),
-            }
-        };
+        let scene_counts = SceneCounts::of(&self.p, self.case.fluids.len());
         let nb = self.list.indices.len() as f64 / self.p.n_owned.max(1) as f64;
         let n = self.p.len();
         CaseReport {
