@@ -179,7 +179,7 @@ pub struct PressureCfg {
     #[serde(default = "default_source")]
     pub source: String,
     /// Gradient-correction matrix (Khayyer & Gotoh 2011) on particles off the free surface.
-    #[serde(default)]
+    #[serde(default = "default_true")]
     pub gradient_correction: bool,
     /// Set negative pressures to zero after the solve (single-phase free-surface practice).
     #[serde(default)]
@@ -224,7 +224,7 @@ impl Default for PressureCfg {
             gradient: default_gradient(),
             source: default_source(),
             clamp_negative: false,
-            gradient_correction: false,
+            gradient_correction: true,
         }
     }
 }
