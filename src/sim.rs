@@ -16,6 +16,7 @@ use crate::neighbor::{build_list, CellGrid, NeighborList};
 use crate::output::{prepare_dir, Output, SnapshotData};
 use crate::particles::{Kind, Particles};
 use crate::pressure::cg::CgWork;
+use crate::pressure::gradient::PressureGradient;
 use crate::pressure::ppe::{PpeInputs, PpeSystem};
 use crate::pressure::{self, GradientScheme, PpeParams, Preconditioner, SourceScheme};
 use crate::scene::{Scene, SceneCounts};
@@ -23,8 +24,6 @@ use crate::timers::{Phase, Timers, PHASES};
 use crate::timestep::DtLimits;
 use crate::viscosity::ViscosityModel;
 use crate::Vector;
-
-type Matrix<const D: usize> = nalgebra::SMatrix<f64, D, D>;
 
 /// Particles are re-sorted by cell every this many steps, for memory locality.
 const REORDER_INTERVAL: u64 = 25;
@@ -513,75 +512,28 @@ impl<const D: usize> Simulation<D> {
                 &self.rho,
                 &self.list,
             );
-            // Local minimum pressure of every owned particle (its neighbourhood and itself).
-            let scheme = self.grad;
+            let grad = PressureGradient {
+                scheme: self.grad,
+                correction: self.case.pressure.gradient_correction,
+                n0: self.consts.n0,
+                re,
+            };
             self.phat[..n_owned]
                 .par_iter_mut()
                 .enumerate()
                 .with_min_len(MIN_LEN)
-                .for_each(|(i, ph)| {
-                    let pi = pos[i];
-                    let mut m = pres[i];
-                    if scheme != GradientScheme::Consistent {
-                        for &j in list.of(i) {
-                            let j = j as usize;
-                            if pres[j] < m && (pos[j] - pi).norm_squared() < re * re {
-                                m = pres[j];
-                            }
-                        }
-                    }
-                    *ph = m;
-                });
-            let phat = &self.phat;
-            let surface = &self.surface;
-            let correct_grad = self.case.pressure.gradient_correction;
-            let n0 = self.consts.n0;
-            let d_f = D as f64;
+                .for_each(|(i, ph)| *ph = grad.phat(i, pos, pres, list));
+            let (phat, surface) = (&self.phat, &self.surface);
             self.scratch[..n_owned]
                 .par_iter_mut()
                 .enumerate()
                 .with_min_len(MIN_LEN)
                 .for_each(|(i, du)| {
-                    if kind[i] != Kind::Fluid {
-                        *du = Vector::<D>::zeros();
-                        return;
-                    }
-                    let pi = pos[i];
-                    let mut a = Vector::<D>::zeros();
-                    let mut m = Matrix::<D>::zeros();
-                    let mut near_surface = surface[i];
-                    let mut a_stab = Vector::<D>::zeros();
-                    for &j in list.of(i) {
-                        let j = j as usize;
-                        let rij = pos[j] - pi;
-                        let r2 = rij.norm_squared();
-                        let r = r2.sqrt();
-                        if r >= re {
-                            continue;
-                        }
-                        let w = re / r - 1.0;
-                        let beta = 2.0 / (rho[i] + rho[j]);
-                        let f = beta * w / r2;
-                        a += rij * (f * (pres[j] - pres[i]));
-                        a_stab += rij * f;
-                        if correct_grad {
-                            m += rij * rij.transpose() * (w / r2);
-                            near_surface |= surface[j];
-                        }
-                    }
-                    // Gradient correction (Khayyer & Gotoh 2011) of the part that is linear in
-                    // p: C_i = [(1/n0) sum w r r^T / r^2]^-1 in place of d I, on particles with
-                    // no free-surface neighbour and a well-conditioned C_i (diagonal in
-                    // (0, 2d)); the stabilising p_i - phat_i part keeps d I.
-                    let c = if correct_grad && !near_surface {
-                        (m / n0)
-                            .try_inverse()
-                            .filter(|c| (0..D).all(|k| c[(k, k)] > 0.0 && c[(k, k)] < 2.0 * d_f))
-                            .unwrap_or_else(|| Matrix::<D>::identity() * d_f)
+                    *du = if kind[i] == Kind::Fluid {
+                        grad.velocity_change(dt, i, pos, pres, rho, surface, phat, list)
                     } else {
-                        Matrix::<D>::identity() * d_f
+                        Vector::<D>::zeros()
                     };
-                    *du = (c * a + a_stab * ((pres[i] - phat[i]) * d_f)) * (-dt / n0);
                 });
             for i in 0..n_owned {
                 let du = self.scratch[i];

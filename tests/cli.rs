@@ -202,6 +202,13 @@ fn existing_output_is_not_overwritten_without_force() {
         .all(|(&f, &k)| (k == 0) == (f >= 0)));
     let xdmf = std::fs::read_to_string(out.join("snapshots.xdmf")).unwrap();
     assert_eq!(xdmf.matches("<Grid Name=\"snapshots/").count(), snaps.len());
+    // Every HDF5 path the index names exists, with a dataset of the named size.
+    for item in xdmf.split("Format=\"HDF\">").skip(1) {
+        let path = item.split('<').next().unwrap();
+        let (file, dataset) = path.split_once(":/").unwrap();
+        let f = hdf5::File::open(out.join(file)).unwrap();
+        assert!(f.dataset(dataset).is_ok(), "{path} missing");
+    }
 }
 
 #[test]

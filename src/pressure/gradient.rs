@@ -12,6 +12,10 @@
 //! particles away from the free surface (see `Simulation::advance`).
 
 use crate::error::CaseError;
+use crate::neighbor::NeighborList;
+use crate::Vector;
+
+type Matrix<const D: usize> = nalgebra::SMatrix<f64, D, D>;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GradientScheme {
@@ -31,5 +35,95 @@ impl GradientScheme {
                 ),
             }),
         }
+    }
+}
+
+/// The pressure-gradient model of one step.
+#[derive(Debug, Clone, Copy)]
+pub struct PressureGradient {
+    pub scheme: GradientScheme,
+    /// Gradient-correction matrix on the part linear in p.
+    pub correction: bool,
+    pub n0: f64,
+    pub re: f64,
+}
+
+impl PressureGradient {
+    /// phat_i: the minimum pressure over i and its neighbours (`Pmin`), or p_i.
+    #[inline(always)]
+    pub fn phat<const D: usize>(
+        &self,
+        i: usize,
+        pos: &[Vector<D>],
+        pres: &[f64],
+        list: &NeighborList,
+    ) -> f64 {
+        let mut m = pres[i];
+        if self.scheme == GradientScheme::Pmin {
+            let pi = pos[i];
+            for &j in list.of(i) {
+                let j = j as usize;
+                if pres[j] < m && (pos[j] - pi).norm_squared() < self.re * self.re {
+                    m = pres[j];
+                }
+            }
+        }
+        m
+    }
+
+    /// Velocity change -dt grad(p)_i / rho_i of particle i, with beta_ij = 2 / (rho_i + rho_j):
+    /// -(dt/n0) [C_i sum_j beta_ij (p_j - p_i) r_ij w_ij / r^2
+    ///          + d (p_i - phat_i) sum_j beta_ij r_ij w_ij / r^2].
+    /// C_i is the correction matrix of Khayyer & Gotoh (2011), [(1/n0) sum w r r^T / r^2]^-1,
+    /// where `correction` is on, no neighbour is on the free surface and its diagonal lies in
+    /// (0, 2d); d I elsewhere (the plain MPS gradient). The stabilising p_i - phat_i part
+    /// always keeps d I.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub fn velocity_change<const D: usize>(
+        &self,
+        dt: f64,
+        i: usize,
+        pos: &[Vector<D>],
+        pres: &[f64],
+        rho: &[f64],
+        surface: &[bool],
+        phat: &[f64],
+        list: &NeighborList,
+    ) -> Vector<D> {
+        let re = self.re;
+        let d_f = D as f64;
+        let pi = pos[i];
+        let mut a = Vector::<D>::zeros();
+        let mut a_stab = Vector::<D>::zeros();
+        let mut m = Matrix::<D>::zeros();
+        let mut near_surface = surface[i];
+        for &j in list.of(i) {
+            let j = j as usize;
+            let rij = pos[j] - pi;
+            let r2 = rij.norm_squared();
+            let r = r2.sqrt();
+            if r >= re {
+                continue;
+            }
+            let w = re / r - 1.0;
+            let beta = 2.0 / (rho[i] + rho[j]);
+            let f = beta * w / r2;
+            a += rij * (f * (pres[j] - pres[i]));
+            a_stab += rij * f;
+            if self.correction {
+                m += rij * rij.transpose() * (w / r2);
+                near_surface |= surface[j];
+            }
+        }
+        let c = if self.correction && !near_surface {
+            (m / self.n0)
+                .try_inverse()
+                .filter(|c| (0..D).all(|k| c[(k, k)] > 0.0 && c[(k, k)] < 2.0 * d_f))
+                .unwrap_or_else(|| Matrix::<D>::identity() * d_f)
+        } else {
+            Matrix::<D>::identity() * d_f
+        };
+        (c * a + a_stab * ((pres[i] - phat[i]) * d_f)) * (-dt / self.n0)
     }
 }
