@@ -21,6 +21,29 @@ impl NeighborList {
         &self.indices[self.offsets[i]..self.offsets[i + 1]]
     }
 
+    /// Calls `f(j, r_ij, |r_ij|^2, w_ij)` for every neighbour j of i closer than `re`, with
+    /// r_ij = r_j - r_i and the MPS weight w_ij = re / |r_ij| - 1.
+    #[inline(always)]
+    pub fn for_each_within<const D: usize>(
+        &self,
+        i: usize,
+        pos: &[Vector<D>],
+        re: f64,
+        mut f: impl FnMut(usize, Vector<D>, f64, f64),
+    ) {
+        let pi = pos[i];
+        for &j in self.of(i) {
+            let j = j as usize;
+            let rij = pos[j] - pi;
+            let r2 = rij.norm_squared();
+            let r = r2.sqrt();
+            if r >= re {
+                continue;
+            }
+            f(j, rij, r2, re / r - 1.0);
+        }
+    }
+
     pub fn rows(&self) -> usize {
         self.offsets.len().saturating_sub(1)
     }

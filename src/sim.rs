@@ -426,24 +426,15 @@ impl<const D: usize> Simulation<D> {
                 .enumerate()
                 .with_min_len(MIN_LEN)
                 .for_each(|(i, (((n, c), dv), s))| {
-                    let pi = pos[i];
                     let ui = vel[i];
                     let mut nn = 0.0;
                     let mut cc = 0u32;
                     let mut d = 0.0;
-                    for &j in list.of(i) {
-                        let j = j as usize;
-                        let rij = pos[j] - pi;
-                        let r2 = rij.norm_squared();
-                        let r = r2.sqrt();
-                        if r >= re {
-                            continue;
-                        }
-                        let w = re / r - 1.0;
+                    list.for_each_within(i, pos, re, |j, rij, r2, w| {
                         nn += w;
                         cc += 1;
                         d += (vel[j] - ui).dot(&rij) * w / r2;
-                    }
+                    });
                     *n = nn;
                     *c = cc;
                     *dv = d * c_grad;

@@ -34,16 +34,9 @@ impl ViscosityModel {
                 if mu_i == 0.0 {
                     return Vector::<D>::zeros();
                 }
-                let pi = pos[i];
                 let ui = vel[i];
                 let mut a = Vector::<D>::zeros();
-                for &j in list.of(i) {
-                    let j = j as usize;
-                    let r = (pos[j] - pi).norm();
-                    if r >= re {
-                        continue;
-                    }
-                    let w = re / r - 1.0;
+                list.for_each_within(i, pos, re, |j, _, _, w| {
                     let mu_ij = if kind[j] == Kind::Fluid {
                         let s = mu_i + mu[j];
                         if s > 0.0 {
@@ -55,7 +48,7 @@ impl ViscosityModel {
                         mu_i
                     };
                     a += (vel[j] - ui) * (mu_ij * w);
-                }
+                });
                 a * (c_lap / rho[i])
             }
         }

@@ -93,20 +93,11 @@ impl PressureGradient {
     ) -> Vector<D> {
         let re = self.re;
         let d_f = D as f64;
-        let pi = pos[i];
         let mut a = Vector::<D>::zeros();
         let mut a_stab = Vector::<D>::zeros();
         let mut m = Matrix::<D>::zeros();
         let mut near_surface = surface[i];
-        for &j in list.of(i) {
-            let j = j as usize;
-            let rij = pos[j] - pi;
-            let r2 = rij.norm_squared();
-            let r = r2.sqrt();
-            if r >= re {
-                continue;
-            }
-            let w = re / r - 1.0;
+        list.for_each_within(i, pos, re, |j, rij, r2, w| {
             let beta = 2.0 / (rho[i] + rho[j]);
             let f = beta * w / r2;
             a += rij * (f * (pres[j] - pres[i]));
@@ -115,7 +106,7 @@ impl PressureGradient {
                 m += rij * rij.transpose() * (w / r2);
                 near_surface |= surface[j];
             }
-        }
+        });
         let c = if self.correction && !near_surface {
             (m / self.n0)
                 .try_inverse()

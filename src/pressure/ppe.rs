@@ -134,20 +134,13 @@ impl PpeSystem {
                 let mut rhs = Vec::with_capacity(hi - lo);
                 for &pr in &particle_of[lo..hi] {
                     let i = pr as usize;
-                    let pi = inp.pos[i];
                     let rho_i = inp.rho[i];
                     let mut d = prm.alpha / dt2;
                     let before = cols.len();
-                    for &j in list.of(i) {
-                        let j = j as usize;
+                    list.for_each_within(i, inp.pos, re, |j, _, _, w| {
                         if inp.kind[j] == Kind::Dummy {
-                            continue;
+                            return;
                         }
-                        let dist = (inp.pos[j] - pi).norm();
-                        if dist >= re {
-                            continue;
-                        }
-                        let w = re / dist - 1.0;
                         let coef = prm.c_lap * 2.0 / (rho_i + inp.rho[j]) * w;
                         d += coef;
                         let cj = row_of[j];
@@ -155,7 +148,7 @@ impl PpeSystem {
                             cols.push(cj);
                             vals.push(-coef);
                         }
-                    }
+                    });
                     counts.push((cols.len() - before) as u32);
                     diag.push(d);
                     let s = prm.div_weight * inp.div[i] / prm.dt
