@@ -269,3 +269,70 @@ fn results_do_not_depend_on_thread_count() {
     }
     assert_eq!(stats[0], stats[1], "1 and 2 threads differ");
 }
+
+/// Runs `mpsflow run` on a case with overrides; returns (success, output, out dir).
+fn run_with(case: &str, name: &str, sets: &[&str]) -> (bool, String, std::path::PathBuf) {
+    let out = out_dir(name);
+    let case = root().join("cases").join(case);
+    let mut args = vec![
+        "run".to_string(),
+        case.to_str().unwrap().to_string(),
+        "--out".into(),
+        out.to_str().unwrap().to_string(),
+        "--quiet".into(),
+    ];
+    for s in sets {
+        args.push("--set".into());
+        args.push(s.to_string());
+    }
+    let (ok, text) = mpsflow(&args.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    (ok, text, out)
+}
+
+#[test]
+fn blow_up_is_stopped_with_a_diagnosis_and_a_final_snapshot() {
+    let (ok, text, out) = run_with(
+        "dam_break_2d.toml",
+        "blow_up",
+        &["pressure.gradient=\"consistent\"", "time.end=0.2"],
+    );
+    assert!(!ok, "the unstable run did not fail:\n{text}");
+    assert!(text.contains("fell below time.dt_min"), "{text}");
+    let snaps = snapshots(&out);
+    let last = snaps.last().unwrap();
+    assert!(
+        last.time > 0.0 && last.time < 0.2,
+        "no diagnostic snapshot: {}",
+        last.time
+    );
+    assert!(read_stats(&out)["step"].len() > 1);
+}
+
+#[test]
+fn particle_leaving_through_an_open_face_is_an_error_naming_it() {
+    let (ok, text, _) = run_with(
+        "hydrostatic_2d.toml",
+        "open_floor",
+        &["walls.faces=[\"-x\", \"+x\"]", "time.end=0.5"],
+    );
+    assert!(!ok);
+    assert!(
+        text.contains("left the domain through the open face -y") && text.contains("particle id"),
+        "{text}"
+    );
+}
+
+#[test]
+fn cg_not_converging_is_an_error_with_the_fix() {
+    let (ok, text, _) = run_with(
+        "hydrostatic_2d.toml",
+        "cg_limit",
+        &["pressure.max_iterations=2", "time.end=0.01"],
+    );
+    assert!(!ok);
+    assert!(
+        text.contains("pressure solve did not converge")
+            && text.contains("pressure.max_iterations"),
+        "{text}"
+    );
+}
