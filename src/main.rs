@@ -127,7 +127,23 @@ fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
     Ok(())
 }
 
-fn main() -> Result<()> {
+/// Errors are printed once (by rank 0), as the chain of causes, and the process exits 1.
+fn main() {
+    let comm = if std::env::args().nth(1).as_deref() == Some("run") {
+        Comm::init()
+    } else {
+        Comm::serial()
+    };
+    if let Err(e) = real_main(&comm) {
+        if comm.is_root() {
+            eprintln!("Error: {e:#}");
+        }
+        drop(comm);
+        std::process::exit(1);
+    }
+}
+
+fn real_main(comm: &Comm) -> Result<()> {
     let args = parse_args()?;
     if let Some(n) = args.threads {
         rayon::ThreadPoolBuilder::new()
@@ -135,18 +151,13 @@ fn main() -> Result<()> {
             .build_global()
             .context("cannot set up the thread pool")?;
     }
-    let case = Case::load(&args.case, &args.sets)
-        .with_context(|| format!("in case {}", args.case.display()))?;
-    let comm = if args.command == "run" {
-        Comm::init()
-    } else {
-        Comm::serial()
-    };
     if comm.size() > 1 {
         return Err(SimError::RanksUnsupported { size: comm.size() }.into());
     }
+    let case = Case::load(&args.case, &args.sets)
+        .with_context(|| format!("in case {}", args.case.display()))?;
     match case.dim {
-        2 => run_dim::<2>(case, &args, &comm),
-        _ => run_dim::<3>(case, &args, &comm),
+        2 => run_dim::<2>(case, &args, comm),
+        _ => run_dim::<3>(case, &args, comm),
     }
 }

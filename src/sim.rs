@@ -908,7 +908,7 @@ impl Summary {
     pub fn print(&self) {
         println!("---- mpsflow summary ----");
         println!(
-            "wall time {} ({:.2} s), {} steps to t = {:.6} s, {} ranks x {} threads",
+            "wall time {} ({:.2} s), {} steps to t = {:.6} s, ranks: {}, threads per rank: {}",
             fmt_secs(self.wall_seconds),
             self.wall_seconds,
             self.steps,

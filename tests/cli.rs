@@ -241,7 +241,7 @@ fn runs_under_mpirun_with_one_rank() {
         String::from_utf8_lossy(&o.stderr)
     );
     assert!(o.status.success(), "{text}");
-    assert!(text.contains("1 ranks"), "{text}");
+    assert!(text.contains("ranks: 1,"), "{text}");
 }
 
 #[test]
@@ -335,4 +335,68 @@ fn cg_not_converging_is_an_error_with_the_fix() {
             && text.contains("pressure.max_iterations"),
         "{text}"
     );
+}
+
+#[test]
+fn more_ranks_than_supported_stop_at_once_without_output() {
+    if Command::new("mpirun").arg("--version").output().is_err() {
+        eprintln!("mpirun not installed; skipped");
+        return;
+    }
+    let out = out_dir("mpirun_np2");
+    let case = root().join("cases/hydrostatic_2d.toml");
+    let o = Command::new("mpirun")
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .args(["--oversubscribe", "--bind-to", "none", "-np", "2"])
+        .arg(bin())
+        .args([
+            "run",
+            case.to_str().unwrap(),
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!o.status.success(), "{text}");
+    assert_eq!(
+        text.matches("this version runs on one MPI rank").count(),
+        1,
+        "{text}"
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn pnd_source_clamping_and_compressibility_run() {
+    let (ok, text, out) = run_with(
+        "hydrostatic_2d.toml",
+        "pnd_source",
+        &[
+            "pressure.source=\"pnd\"",
+            "pressure.gamma=0.2",
+            "pressure.clamp_negative=true",
+            "pressure.compressibility=1e-9",
+            "time.end=0.1",
+        ],
+    );
+    assert!(ok, "{text}");
+    let last = snapshots(&out).pop().unwrap();
+    let fluid_p: Vec<f64> = (0..last.kind.len())
+        .filter(|&i| last.kind[i] == 0)
+        .map(|i| last.pressure[i])
+        .collect();
+    assert!(
+        fluid_p.iter().all(|p| *p >= 0.0),
+        "clamped pressure is negative"
+    );
+    let pmax = fluid_p.iter().cloned().fold(0.0, f64::max);
+    // Bottom pressure of a 0.2 m column is about 1960 Pa; the PND source must build it.
+    assert!(pmax > 1000.0 && pmax < 10_000.0, "bottom pressure {pmax}");
 }
