@@ -203,3 +203,107 @@ impl<const D: usize> Scene<D> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn case_with(region: &str, dim: usize) -> Case {
+        let (lo, hi, g, lattice) = if dim == 2 {
+            ("[0.0, 0.0]", "[1.0, 1.0]", "[0.0, -9.81]", "hex")
+        } else {
+            (
+                "[0.0, 0.0, 0.0]",
+                "[1.0, 1.0, 1.0]",
+                "[0.0, 0.0, -9.81]",
+                "hcp",
+            )
+        };
+        let text = format!(
+            "version = 1\nname = \"t\"\ndim = {dim}\n[domain]\nlo = {lo}\nhi = {hi}\n\
+             [particles]\nspacing = 0.02\nlattice = \"{lattice}\"\n[physics]\ngravity = {g}\n\
+             [[fluid]]\nname = \"w\"\ndensity = 1000.0\nviscosity = 1e-6\n\
+             [[region]]\nfluid = \"w\"\n{region}\n[walls]\nfaces = [\"-y\"]\n\
+             [time]\nend = 1.0\ndt_max = 1e-3\n"
+        );
+        Case::from_str_with(&text, &[]).unwrap()
+    }
+
+    /// Fluid volume of a region: particle count times the volume per particle.
+    fn filled_volume<const D: usize>(case: &Case) -> f64 {
+        let s = Scene::<D>::build(case).unwrap();
+        let n = s.particles.count(Kind::Fluid) as f64;
+        n * s.lattice.volume_factor() * case.particles.spacing.powi(D as i32)
+    }
+
+    #[test]
+    fn region_shapes_fill_their_volume() {
+        let pi = std::f64::consts::PI;
+        let cases: [(&str, usize, f64); 6] = [
+            ("shape = \"box\"\nlo = [0.2, 0.1]\nhi = [0.6, 0.5]", 2, 0.16),
+            (
+                "shape = \"sphere\"\ncenter = [0.5, 0.5]\nradius = 0.3",
+                2,
+                pi * 0.09,
+            ),
+            (
+                "shape = \"cylinder\"\ncenter = [0.5, 0.1]\nradius = 0.2\nheight = 0.5",
+                2,
+                0.2,
+            ),
+            (
+                "shape = \"half_space\"\npoint = [0.0, 0.4]\nnormal = [0.0, 1.0]",
+                2,
+                0.4,
+            ),
+            (
+                "shape = \"sphere\"\ncenter = [0.5, 0.5, 0.5]\nradius = 0.3",
+                3,
+                4.0 / 3.0 * pi * 0.027,
+            ),
+            (
+                "shape = \"cylinder\"\ncenter = [0.5, 0.5, 0.1]\nradius = 0.25\nheight = 0.4",
+                3,
+                pi * 0.0625 * 0.4,
+            ),
+        ];
+        for (region, dim, exact) in cases {
+            let case = case_with(region, dim);
+            let v = if dim == 2 {
+                filled_volume::<2>(&case)
+            } else {
+                filled_volume::<3>(&case)
+            };
+            let rel = (v - exact).abs() / exact;
+            assert!(
+                rel < 0.05,
+                "{region}: volume {v} vs {exact} ({:.1}%)",
+                100.0 * rel
+            );
+        }
+    }
+
+    #[test]
+    fn fluid_inside_walls_and_dummies_behind_the_face() {
+        let case = case_with("shape = \"box\"\nlo = [0.0, 0.0]\nhi = [1.0, 0.5]", 2);
+        let s = Scene::<2>::build(&case).unwrap();
+        let p = &s.particles;
+        let re = case.support_radius();
+        for i in 0..p.len() {
+            let y = p.pos[i][1];
+            match p.kind[i] {
+                Kind::Fluid => assert!(y > 0.0 && y <= 0.5 + 1e-9),
+                Kind::Wall => assert!(y <= 0.0 && y >= -0.5 * 0.02 - 1e-9),
+                Kind::Dummy => assert!(y < -0.5 * 0.02 && y >= -(0.5 * 0.02 + re) - 1e-9),
+            }
+        }
+        // Every dummy has a wall partner within r_e.
+        for i in 0..p.len() {
+            if p.kind[i] == Kind::Dummy {
+                let w = s.partner[i] as usize;
+                assert_eq!(p.kind[w], Kind::Wall);
+                assert!((p.pos[w] - p.pos[i]).norm() < re);
+            }
+        }
+    }
+}
