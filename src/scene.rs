@@ -293,7 +293,7 @@ mod tests {
             let y = p.pos[i][1];
             match p.kind[i] {
                 Kind::Fluid => assert!(y > 0.0 && y <= 0.5 + 1e-9),
-                Kind::Wall => assert!(y <= 0.0 && y >= -0.5 * 0.02 - 1e-9),
+                Kind::Wall => assert!((-0.5 * 0.02 - 1e-9..=0.0).contains(&y)),
                 Kind::Dummy => assert!(y < -0.5 * 0.02 && y >= -(0.5 * 0.02 + re) - 1e-9),
             }
         }
