@@ -213,18 +213,11 @@ fn existing_output_is_not_overwritten_without_force() {
 
 #[test]
 fn runs_under_mpirun_with_one_rank() {
-    if Command::new("mpirun").arg("--version").output().is_err() {
-        eprintln!("mpirun not installed; skipped");
-        return;
-    }
     let out = out_dir("mpirun_np1");
     let case = root().join("cases/hydrostatic_2d.toml");
-    let o = Command::new("mpirun")
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .args(["--oversubscribe", "--bind-to", "none", "-np", "1"])
-        .arg(bin())
-        .args([
+    let (ok, text) = mpirun(
+        1,
+        &[
             "run",
             case.to_str().unwrap(),
             "--quiet",
@@ -232,15 +225,9 @@ fn runs_under_mpirun_with_one_rank() {
             out.to_str().unwrap(),
             "--set",
             "time.end=0.01",
-        ])
-        .output()
-        .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
+        ],
     );
-    assert!(o.status.success(), "{text}");
+    assert!(ok, "{text}");
     assert!(text.contains("ranks: 1,"), "{text}");
 }
 
@@ -339,32 +326,19 @@ fn cg_not_converging_is_an_error_with_the_fix() {
 
 #[test]
 fn more_ranks_than_supported_stop_at_once_without_output() {
-    if Command::new("mpirun").arg("--version").output().is_err() {
-        eprintln!("mpirun not installed; skipped");
-        return;
-    }
     let out = out_dir("mpirun_np2");
     let case = root().join("cases/hydrostatic_2d.toml");
-    let o = Command::new("mpirun")
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .args(["--oversubscribe", "--bind-to", "none", "-np", "2"])
-        .arg(bin())
-        .args([
+    let (ok, text) = mpirun(
+        2,
+        &[
             "run",
             case.to_str().unwrap(),
             "--quiet",
             "--out",
             out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
+        ],
     );
-    assert!(!o.status.success(), "{text}");
+    assert!(!ok, "{text}");
     assert_eq!(
         text.matches("this version runs on one MPI rank").count(),
         1,

@@ -97,3 +97,28 @@ pub fn snapshots(out: &Path) -> Vec<Snapshot> {
     files.sort();
     files.iter().map(|p| read_snapshot(p)).collect()
 }
+
+/// Runs the binary under OpenMPI's mpirun with `np` ranks (oversubscribed, unbound, as root
+/// allowed); returns (success, stdout + stderr). scripts/setup installs mpirun.
+pub fn mpirun(np: usize, args: &[&str]) -> (bool, String) {
+    let o = Command::new("mpirun")
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .args([
+            "--oversubscribe",
+            "--bind-to",
+            "none",
+            "-np",
+            &np.to_string(),
+        ])
+        .arg(bin())
+        .args(args)
+        .output()
+        .expect("cannot start mpirun: run scripts/setup to install OpenMPI");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (o.status.success(), text)
+}
