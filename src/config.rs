@@ -246,7 +246,7 @@ fn default_true() -> bool {
     true
 }
 fn default_col_dist() -> f64 {
-    0.5
+    0.8
 }
 fn default_restitution() -> f64 {
     0.2
