@@ -84,19 +84,19 @@ const HEX_ROW: f64 = 0.866_025_403_784_438_6; // sqrt(3)/2
 const HCP_LAYER: f64 = 0.816_496_580_927_726; // sqrt(2/3)
 
 /// The criterion: within 3% below the top two particle layers.
-/// Known gap (docs/validation.md): a constant offset of about -37 Pa (two Dirichlet rows on the
-/// hexagonal lattice), and the tank does not stay at rest.
+/// Known gap (docs/validation.md): the tank does not stay at rest and throws a particle out at
+/// t = 1.3 s; the pressure is offset by about -28 Pa (two Dirichlet rows on the hex lattice).
 #[test]
-#[ignore = "known gap: 2D tank pressure 64% low at the third row, the tank does not stay at rest (docs/validation.md)"]
+#[ignore = "known gap: the 2D tank throws a particle out at t = 1.3 s; pressure 33% low at the third row (docs/validation.md)"]
 fn hydrostatic_2d_pressure_within_3_percent() {
     let errs = hydrostatic_errors("hydrostatic_2d.toml", "hydrostatic_2d", HEX_ROW * 0.005);
     let worst = errs.iter().map(|e| e.1.abs()).fold(0.0, f64::max);
     assert!(worst < 0.03, "worst error {:.2}% (limit 3%)", 100.0 * worst);
 }
 
-/// The criterion in 3D. Known gap: about 11% low at the third layer (docs/validation.md).
+/// The criterion in 3D. Known gap: 5.4% high at the third layer (docs/validation.md).
 #[test]
-#[ignore = "known gap: 3D pressure about 11% low at the third layer (docs/validation.md)"]
+#[ignore = "known gap: 3D pressure 5.4% high at the third layer (docs/validation.md)"]
 fn hydrostatic_3d_pressure_within_3_percent() {
     let errs = hydrostatic_errors(
         "hydrostatic_3d.toml",
@@ -179,9 +179,9 @@ fn run_dam_break(case: &str, name: &str, dp: f64) -> (f64, Vec<(f64, f64, f64)>)
 }
 
 /// The criterion: within 10% of the data for T <= 3 at L/36.
-/// Known gap: 12.5% at T = 2.7 (docs/validation.md).
+/// Known gap: 10.4% at T = 2.7 (docs/validation.md).
 #[test]
-#[ignore = "known gap: dam-break front 12.5% ahead of the data at T = 2.7 (docs/validation.md)"]
+#[ignore = "known gap: dam-break front 10.4% ahead of the data at T = 2.7 (docs/validation.md)"]
 fn dam_break_2d_front_within_10_percent() {
     let (worst, _) = run_dam_break("dam_break_2d.toml", "dam_break_2d_strict", 0.004);
     assert!(
