@@ -73,16 +73,6 @@ impl Comm {
         self.rank == 0
     }
 
-    /// The MPI library's version string (empty without MPI).
-    pub fn library_version(&self) -> String {
-        if self.world.is_none() {
-            return String::new();
-        }
-        mpi::environment::library_version()
-            .map(|s| s.trim_end_matches('\0').trim().to_string())
-            .unwrap_or_default()
-    }
-
     fn reduce_f64s(&self, v: &[f64], op: SystemOperation) -> Vec<f64> {
         match &self.world {
             Some(w) if self.size > 1 => {

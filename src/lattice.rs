@@ -276,6 +276,7 @@ mod tests {
     #[test]
     fn operators_on_hcp_show_known_anisotropy() {
         let (g, lap) = operators::<3>(Lattice::Hcp);
+        eprintln!("HCP: grad of 3 x_k = {g:?}, lap of x_k^2 = {lap:?}");
         for k in 0..2 {
             assert!((lap[k] - 1.9865).abs() < 2e-3, "lap axis {k}: {}", lap[k]);
             assert!(
@@ -284,8 +285,8 @@ mod tests {
                 g[k]
             );
         }
-        assert!((lap[2] - 2.0270).abs() < 0.03, "lap z: {}", lap[2]);
-        assert!((g[2] - 3.0).abs() / 3.0 < 0.01, "grad z: {}", g[2]);
+        assert!((lap[2] - 2.0270).abs() < 2e-3, "lap z: {}", lap[2]);
+        assert!((g[2] / 3.0 - 1.0041).abs() < 1e-3, "grad z: {}", g[2]);
     }
 
     #[test]

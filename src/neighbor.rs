@@ -43,14 +43,6 @@ impl NeighborList {
             f(j, rij, r2, re / r - 1.0);
         }
     }
-
-    pub fn rows(&self) -> usize {
-        self.offsets.len().saturating_sub(1)
-    }
-
-    pub fn bytes(&self) -> usize {
-        self.offsets.len() * 8 + self.indices.len() * 4
-    }
 }
 
 /// A uniform grid of cubic cells of edge `cell` over the bounding box of the particles.

@@ -94,10 +94,6 @@ impl Output {
         }
     }
 
-    pub fn dir(&self) -> &Path {
-        &self.dir
-    }
-
     pub fn write_text(&mut self, name: &str, text: &str) -> Result<(), OutputError> {
         let p = self.dir.join(name);
         fs::write(&p, text).map_err(io_err(&p))?;

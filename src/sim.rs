@@ -74,6 +74,10 @@ impl CaseReport {
         println!("  dummy                  {:>12}", self.counts.dummy);
         println!("  total                  {:>12}", self.total());
         println!(
+            "volume per particle: {:.4e} m^{}",
+            self.particle_volume, case.dim
+        );
+        println!(
             "memory estimate: {:.1} MiB ({:.0} bytes per particle)",
             self.memory_bytes as f64 / (1 << 20) as f64,
             self.memory_bytes as f64 / self.total().max(1) as f64
@@ -249,10 +253,6 @@ impl<const D: usize> Simulation<D> {
         sim.reorder();
         sim.search();
         Ok(sim)
-    }
-
-    pub fn particles(&self) -> &Particles<D> {
-        &self.p
     }
 
     pub fn report(&self) -> CaseReport {

@@ -28,10 +28,6 @@ impl CsrMatrix {
         self.diag.len()
     }
 
-    pub fn nnz(&self) -> usize {
-        self.vals.len() + self.diag.len()
-    }
-
     /// Bytes one matrix-vector product streams at least once: values, column indices,
     /// row pointers, the diagonal, x (once) and y.
     pub fn matvec_bytes(&self) -> usize {
