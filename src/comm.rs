@@ -1,9 +1,14 @@
 //! The one module that talks to MPI. The rest of the code asks it for the rank, the job
-//! size and global reductions; a process started without mpirun is an ordinary one-rank job.
+//! size, global reductions, the exchange with the slab neighbours (rank - 1 below, rank + 1
+//! above), an all-to-all for output, and agreement on errors. A process started without
+//! mpirun is an ordinary one-rank job.
 
 use mpi::collective::SystemOperation;
+use mpi::datatype::{Partition, PartitionMut};
+use mpi::point_to_point as p2p;
 use mpi::topology::{Communicator, SimpleCommunicator};
 use mpi::traits::*;
+use mpi::Count;
 
 /// Global reductions used by the solver (CG dot products, statistics).
 pub trait Reduce {
@@ -11,8 +16,11 @@ pub trait Reduce {
     fn sum(&self, v: f64) -> f64;
     fn sum_n<const N: usize>(&self, v: [f64; N]) -> [f64; N];
     fn max(&self, v: f64) -> f64;
+    fn max_n<const N: usize>(&self, v: [f64; N]) -> [f64; N];
     fn min(&self, v: f64) -> f64;
     fn sum_u64(&self, v: u64) -> u64;
+    /// Exact integer sums over ranks (order-free).
+    fn sum_i64_n<const N: usize>(&self, v: [i64; N]) -> [i64; N];
 }
 
 pub struct Comm {
@@ -20,6 +28,20 @@ pub struct Comm {
     world: Option<SimpleCommunicator>,
     rank: usize,
     size: usize,
+    /// Counters of this rank's traffic.
+    pub counters: std::cell::Cell<CommCounters>,
+}
+
+/// Traffic of this rank since start.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CommCounters {
+    /// Bytes sent to the slab neighbours (halo, refreshes, migration).
+    pub neighbour_bytes: u64,
+    pub neighbour_messages: u64,
+    /// Global reductions called.
+    pub reductions: u64,
+    /// Seconds spent in global reductions (waiting included).
+    pub reduction_seconds: f64,
 }
 
 impl Comm {
@@ -45,6 +67,7 @@ impl Comm {
                     world: Some(world),
                     rank,
                     size,
+                    counters: Default::default(),
                 }
             }
             None => Comm::serial(),
@@ -58,6 +81,7 @@ impl Comm {
             world: None,
             rank: 0,
             size: 1,
+            counters: Default::default(),
         }
     }
 
@@ -73,14 +97,247 @@ impl Comm {
         self.rank == 0
     }
 
-    fn reduce_f64s(&self, v: &[f64], op: SystemOperation) -> Vec<f64> {
+    /// The world communicator when more than one rank runs.
+    fn multi(&self) -> Option<&SimpleCommunicator> {
         match &self.world {
-            Some(w) if self.size > 1 => {
+            Some(w) if self.size > 1 => Some(w),
+            _ => None,
+        }
+    }
+
+    /// The raw MPI communicator for parallel HDF5 (the HDF5 seam), when MPI is initialised.
+    pub fn raw_for_hdf5(&self) -> Option<mpi::ffi::MPI_Comm> {
+        self.world.as_ref().map(|w| w.as_raw())
+    }
+
+    fn count_reduction(&self, t0: std::time::Instant) {
+        let mut c = self.counters.get();
+        c.reductions += 1;
+        c.reduction_seconds += t0.elapsed().as_secs_f64();
+        self.counters.set(c);
+    }
+
+    fn reduce_f64s(&self, v: &[f64], op: SystemOperation) -> Vec<f64> {
+        match self.multi() {
+            Some(w) => {
+                let t0 = std::time::Instant::now();
                 let mut out = vec![0.0; v.len()];
                 w.all_reduce_into(v, &mut out[..], op);
+                self.count_reduction(t0);
                 out
             }
-            _ => v.to_vec(),
+            None => v.to_vec(),
+        }
+    }
+
+    /// Element-wise sum over ranks of a vector of counts (histograms).
+    pub fn sum_u64s(&self, v: &[u64]) -> Vec<u64> {
+        match self.multi() {
+            Some(w) => {
+                let t0 = std::time::Instant::now();
+                let mut out = vec![0u64; v.len()];
+                w.all_reduce_into(v, &mut out[..], SystemOperation::sum());
+                self.count_reduction(t0);
+                out
+            }
+            None => v.to_vec(),
+        }
+    }
+
+    /// Every rank's value, in rank order, on every rank.
+    pub fn all_gather_f64(&self, v: f64) -> Vec<f64> {
+        match self.multi() {
+            Some(w) => {
+                let mut out = vec![0.0; self.size];
+                w.all_gather_into(&v, &mut out[..]);
+                out
+            }
+            None => vec![v],
+        }
+    }
+
+    pub fn barrier(&self) {
+        if let Some(w) = self.multi() {
+            w.barrier();
+        }
+    }
+
+    /// Agreement on failure: every rank passes its own error message, if any; all ranks get
+    /// the lowest failing rank and its message (None when no rank failed). Collective.
+    pub fn first_failure(&self, local: Option<String>) -> Option<(usize, String)> {
+        let Some(w) = self.multi() else {
+            return local.map(|m| (0, m));
+        };
+        let mine = if local.is_some() {
+            self.rank as u64
+        } else {
+            u64::MAX
+        };
+        let mut first = 0u64;
+        w.all_reduce_into(&mine, &mut first, SystemOperation::min());
+        if first == u64::MAX {
+            return None;
+        }
+        let root = w.process_at_rank(first as i32);
+        let mut bytes = if first as usize == self.rank {
+            local.unwrap_or_default().into_bytes()
+        } else {
+            Vec::new()
+        };
+        let mut len = bytes.len() as u64;
+        root.broadcast_into(&mut len);
+        bytes.resize(len as usize, 0);
+        root.broadcast_into(&mut bytes[..]);
+        Some((first as usize, String::from_utf8_lossy(&bytes).into_owned()))
+    }
+
+    /// Broadcasts a string from rank 0.
+    pub fn broadcast_string(&self, s: &str) -> String {
+        let Some(w) = self.multi() else {
+            return s.to_string();
+        };
+        let root = w.process_at_rank(0);
+        let mut bytes = if self.is_root() {
+            s.as_bytes().to_vec()
+        } else {
+            Vec::new()
+        };
+        let mut len = bytes.len() as u64;
+        root.broadcast_into(&mut len);
+        bytes.resize(len as usize, 0);
+        root.broadcast_into(&mut bytes[..]);
+        String::from_utf8_lossy(&bytes).into_owned()
+    }
+
+    /// Sends `to_lo` to rank - 1 and `to_hi` to rank + 1 (nothing past the ends) and returns
+    /// (what rank - 1 sent up, what rank + 1 sent down). With `counts` the receive sizes are
+    /// known (a refresh over cached send lists) and only the data travels.
+    pub fn exchange_neighbours<T>(
+        &self,
+        to_lo: &[T],
+        to_hi: &[T],
+        counts: Option<(usize, usize)>,
+    ) -> (Vec<T>, Vec<T>)
+    where
+        T: Equivalence + Copy + Default,
+    {
+        let Some(w) = self.multi() else {
+            return (Vec::new(), Vec::new());
+        };
+        let (n_lo, n_hi) = match counts {
+            Some(c) => c,
+            None => {
+                let lo = self.shift_up(w, &[to_hi.len() as u64], 1);
+                let hi = self.shift_down(w, &[to_lo.len() as u64], 1);
+                (
+                    lo.first().copied().unwrap_or(0) as usize,
+                    hi.first().copied().unwrap_or(0) as usize,
+                )
+            }
+        };
+        let from_lo = self.shift_up(w, to_hi, n_lo);
+        let from_hi = self.shift_down(w, to_lo, n_hi);
+        let mut c = self.counters.get();
+        c.neighbour_bytes += (std::mem::size_of_val(to_lo) + std::mem::size_of_val(to_hi)) as u64;
+        c.neighbour_messages += (self.rank > 0) as u64 + (self.rank + 1 < self.size) as u64;
+        self.counters.set(c);
+        (from_lo, from_hi)
+    }
+
+    /// Every rank sends `up` to rank + 1 and receives `n` items from rank - 1.
+    fn shift_up<T: Equivalence + Copy + Default>(
+        &self,
+        w: &SimpleCommunicator,
+        up: &[T],
+        n: usize,
+    ) -> Vec<T> {
+        let has_lo = self.rank > 0;
+        let has_hi = self.rank + 1 < self.size;
+        let mut buf = vec![T::default(); if has_lo { n } else { 0 }];
+        match (has_lo, has_hi) {
+            (true, true) => {
+                let hi = w.process_at_rank(self.rank as i32 + 1);
+                let lo = w.process_at_rank(self.rank as i32 - 1);
+                p2p::send_receive_into(up, &hi, &mut buf[..], &lo);
+            }
+            (false, true) => w.process_at_rank(self.rank as i32 + 1).send(up),
+            (true, false) => {
+                w.process_at_rank(self.rank as i32 - 1)
+                    .receive_into(&mut buf[..]);
+            }
+            (false, false) => {}
+        }
+        buf
+    }
+
+    /// Every rank sends `down` to rank - 1 and receives `n` items from rank + 1.
+    fn shift_down<T: Equivalence + Copy + Default>(
+        &self,
+        w: &SimpleCommunicator,
+        down: &[T],
+        n: usize,
+    ) -> Vec<T> {
+        let has_lo = self.rank > 0;
+        let has_hi = self.rank + 1 < self.size;
+        let mut buf = vec![T::default(); if has_hi { n } else { 0 }];
+        match (has_lo, has_hi) {
+            (true, true) => {
+                let hi = w.process_at_rank(self.rank as i32 + 1);
+                let lo = w.process_at_rank(self.rank as i32 - 1);
+                p2p::send_receive_into(down, &lo, &mut buf[..], &hi);
+            }
+            (true, false) => w.process_at_rank(self.rank as i32 - 1).send(down),
+            (false, true) => {
+                w.process_at_rank(self.rank as i32 + 1)
+                    .receive_into(&mut buf[..]);
+            }
+            (false, false) => {}
+        }
+        buf
+    }
+
+    /// All-to-all with variable counts: `send` holds the items for rank 0, then rank 1, ...
+    /// (`counts[r]` of them); returns what every rank sent here, in rank order.
+    pub fn all_to_all_v<T>(&self, send: &[T], counts: &[usize]) -> Vec<T>
+    where
+        T: Equivalence + Copy + Default,
+    {
+        let Some(w) = self.multi() else {
+            return send.to_vec();
+        };
+        let sc: Vec<Count> = counts.iter().map(|&c| c as Count).collect();
+        let mut rc: Vec<Count> = vec![0; self.size];
+        w.all_to_all_into(&sc[..], &mut rc[..]);
+        let displs = |c: &[Count]| -> Vec<Count> {
+            c.iter()
+                .scan(0, |acc, &x| {
+                    let d = *acc;
+                    *acc += x;
+                    Some(d)
+                })
+                .collect()
+        };
+        let sd = displs(&sc);
+        let rd = displs(&rc);
+        let total: usize = rc.iter().map(|&c| c as usize).sum();
+        let mut out = vec![T::default(); total];
+        {
+            let sp = Partition::new(send, &sc[..], &sd[..]);
+            let mut rp = PartitionMut::new(&mut out[..], &rc[..], &rd[..]);
+            w.all_to_all_varcount_into(&sp, &mut rp);
+        }
+        out
+    }
+
+    /// Sum over ranks of an exclusive prefix: the sum of `v` over the ranks below this one.
+    pub fn exclusive_prefix_u64(&self, v: u64) -> u64 {
+        match self.multi() {
+            Some(w) => {
+                let mut all = vec![0u64; self.size];
+                w.all_gather_into(&v, &mut all[..]);
+                all[..self.rank].iter().sum()
+            }
+            None => 0,
         }
     }
 }
@@ -101,18 +358,31 @@ impl Reduce for Comm {
         self.reduce_f64s(&[v], SystemOperation::max())[0]
     }
 
+    fn max_n<const N: usize>(&self, v: [f64; N]) -> [f64; N] {
+        let r = self.reduce_f64s(&v, SystemOperation::max());
+        let mut out = [0.0; N];
+        out.copy_from_slice(&r);
+        out
+    }
+
     fn min(&self, v: f64) -> f64 {
         self.reduce_f64s(&[v], SystemOperation::min())[0]
     }
 
     fn sum_u64(&self, v: u64) -> u64 {
-        match &self.world {
-            Some(w) if self.size > 1 => {
-                let mut out = 0u64;
-                w.all_reduce_into(&v, &mut out, SystemOperation::sum());
+        self.sum_u64s(&[v])[0]
+    }
+
+    fn sum_i64_n<const N: usize>(&self, v: [i64; N]) -> [i64; N] {
+        match self.multi() {
+            Some(w) => {
+                let t0 = std::time::Instant::now();
+                let mut out = [0i64; N];
+                w.all_reduce_into(&v[..], &mut out[..], SystemOperation::sum());
+                self.count_reduction(t0);
                 out
             }
-            _ => v,
+            None => v,
         }
     }
 }

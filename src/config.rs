@@ -36,6 +36,8 @@ pub struct Case {
     pub collision: CollisionCfg,
     #[serde(default)]
     pub output: OutputCfg,
+    #[serde(default)]
+    pub parallel: ParallelCfg,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -134,6 +136,9 @@ pub struct TimeCfg {
     /// A time step below this stops the run as unstable [s]; default dt_max * 1e-4.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dt_min: Option<f64>,
+    /// Stop after this many steps even before `end` (benchmarks, equivalence tests).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_steps: Option<u64>,
 }
 
 fn default_cfl() -> f64 {
@@ -289,6 +294,33 @@ impl Default for OutputCfg {
             dir: None,
             interval: default_interval(),
             progress_interval: default_progress(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParallelCfg {
+    /// Slabs are re-cut when the load imbalance max/mean over ranks exceeds this.
+    #[serde(default = "default_imbalance")]
+    pub rebalance_threshold: f64,
+    /// Steps between checks of the load imbalance.
+    #[serde(default = "default_rebalance_interval")]
+    pub rebalance_interval: u64,
+}
+
+fn default_imbalance() -> f64 {
+    1.10
+}
+fn default_rebalance_interval() -> u64 {
+    20
+}
+
+impl Default for ParallelCfg {
+    fn default() -> Self {
+        ParallelCfg {
+            rebalance_threshold: default_imbalance(),
+            rebalance_interval: default_rebalance_interval(),
         }
     }
 }
@@ -847,6 +879,22 @@ impl Case {
             return Err(inv(
                 "collision.restitution",
                 format!("must lie in [0, 1], got {}", c.restitution),
+            ));
+        }
+        let par = &self.parallel;
+        if !(par.rebalance_threshold >= 1.0 && par.rebalance_threshold.is_finite()) {
+            return Err(inv(
+                "parallel.rebalance_threshold",
+                format!(
+                    "must be a finite ratio max/mean >= 1, got {}",
+                    par.rebalance_threshold
+                ),
+            ));
+        }
+        if par.rebalance_interval == 0 {
+            return Err(inv(
+                "parallel.rebalance_interval",
+                "must be at least 1 step".to_string(),
             ));
         }
         let o = &self.output;

@@ -61,8 +61,20 @@ pub enum SimError {
         time: f64,
         max_speed: f64,
     },
-    #[error("this version runs on one MPI rank; the job has {size} ranks (the z-slab decomposition is not implemented yet): run without mpirun or with mpirun -np 1")]
-    RanksUnsupported { size: usize },
+    #[error("too many ranks for this domain: the slab of rank {rank} of {ranks} is {thickness:.4e} m thick, less than the halo depth {min_thickness:.4e} m (r_e). Run on at most {max_ranks} ranks, or use a finer particles.spacing")]
+    SlabTooThin {
+        rank: usize,
+        ranks: usize,
+        thickness: f64,
+        min_thickness: f64,
+        max_ranks: usize,
+    },
+    #[error("internal error: the global particle count changed from {expected} to {found} during migration between ranks; please report this with the case file")]
+    ParticleCount { expected: u64, found: u64 },
+    #[error("internal error: {0}; please report this with the case file")]
+    Internal(String),
+    #[error("on rank {rank}: {msg}")]
+    OnRank { rank: usize, msg: String },
     #[error(transparent)]
     Output(#[from] OutputError),
 }

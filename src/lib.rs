@@ -5,7 +5,9 @@
 pub mod collision;
 pub mod comm;
 pub mod config;
+pub mod decomp;
 pub mod error;
+pub mod halo;
 pub mod kernel;
 pub mod lattice;
 pub mod neighbor;

@@ -6,7 +6,6 @@ use anyhow::{bail, Context, Result};
 
 use mpsflow::comm::Comm;
 use mpsflow::config::Case;
-use mpsflow::error::SimError;
 use mpsflow::sim::{RunOptions, Simulation};
 
 const USAGE: &str = "\
@@ -96,8 +95,8 @@ fn parse_args() -> Result<Args> {
 }
 
 fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
-    let mut sim = Simulation::<D>::new(case.clone())?;
-    let report = sim.report();
+    let mut sim = Simulation::<D>::new(case.clone(), comm)?;
+    let report = sim.report(comm);
     if args.command == "check" {
         if comm.is_root() {
             report.print(&case);
@@ -150,9 +149,6 @@ fn real_main(comm: &Comm) -> Result<()> {
             .num_threads(n)
             .build_global()
             .context("cannot set up the thread pool")?;
-    }
-    if comm.size() > 1 {
-        return Err(SimError::RanksUnsupported { size: comm.size() }.into());
     }
     let case = Case::load(&args.case, &args.sets)
         .with_context(|| format!("in case {}", args.case.display()))?;

@@ -5,8 +5,8 @@ use rayon::prelude::*;
 
 use crate::Vector;
 
-/// Neighbours of owned particle i are `indices[offsets[i]..offsets[i + 1]]`, in increasing
-/// index order within each cell.
+/// Neighbours of owned particle i are `indices[offsets[i]..offsets[i + 1]]`, cell by cell
+/// in a fixed order and by increasing global id within each cell (see `CellGrid::build`).
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
     pub offsets: Vec<usize>,
@@ -48,7 +48,8 @@ impl NeighborList {
 /// A uniform grid of cubic cells of edge `cell` over the bounding box of the particles.
 #[derive(Debug, Clone)]
 pub struct CellGrid<const D: usize> {
-    origin: [f64; D],
+    /// Global index of the first cell on each axis.
+    origin: [i64; D],
     inv_cell: f64,
     dims: [usize; D],
     /// Particles of cell c are `sorted[start[c]..start[c + 1]]`.
@@ -58,24 +59,29 @@ pub struct CellGrid<const D: usize> {
 }
 
 impl<const D: usize> CellGrid<D> {
-    /// Bins all particles in `pos` (owned and ghost) into cells of edge `cell`.
-    pub fn build(pos: &[Vector<D>], cell: f64) -> CellGrid<D> {
-        let mut lo = [f64::INFINITY; D];
-        let mut hi = [f64::NEG_INFINITY; D];
+    /// Bins all particles in `pos` (owned and ghost) into cells of edge `cell`. Cells sit
+    /// on one global grid (cell k spans [k cell, (k + 1) cell) on every axis, whatever the
+    /// rank), and the particles of a cell are ordered by global id, so a neighbour list
+    /// visits the same neighbours in the same order on any number of ranks and the sums
+    /// over neighbours are bit-identical.
+    pub fn build(pos: &[Vector<D>], ids: &[u64], cell: f64) -> CellGrid<D> {
+        let inv_cell = 1.0 / cell;
+        let mut lo = [i64::MAX; D];
+        let mut hi = [i64::MIN; D];
         for p in pos {
             for k in 0..D {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
+                let c = (p[k] * inv_cell).floor() as i64;
+                lo[k] = lo[k].min(c);
+                hi[k] = hi[k].max(c);
             }
         }
         if pos.is_empty() {
-            lo = [0.0; D];
-            hi = [0.0; D];
+            lo = [0; D];
+            hi = [0; D];
         }
-        let inv_cell = 1.0 / cell;
         let mut dims = [1usize; D];
         for k in 0..D {
-            dims[k] = ((hi[k] - lo[k]) * inv_cell).floor() as usize + 1;
+            dims[k] = (hi[k] - lo[k]) as usize + 1;
         }
         let ncell: usize = dims.iter().product();
         let mut grid = CellGrid {
@@ -98,6 +104,12 @@ impl<const D: usize> CellGrid<D> {
             grid.sorted[fill[c as usize] as usize] = i as u32;
             fill[c as usize] += 1;
         }
+        for c in 0..ncell {
+            let (a, b) = (grid.start[c] as usize, grid.start[c + 1] as usize);
+            if b - a > 1 {
+                grid.sorted[a..b].sort_by_key(|&j| ids[j as usize]);
+            }
+        }
         grid
     }
 
@@ -105,8 +117,8 @@ impl<const D: usize> CellGrid<D> {
     fn coords(&self, p: &Vector<D>) -> [usize; D] {
         let mut c = [0usize; D];
         for k in 0..D {
-            let x = ((p[k] - self.origin[k]) * self.inv_cell).floor();
-            c[k] = (x.max(0.0) as usize).min(self.dims[k] - 1);
+            let x = (p[k] * self.inv_cell).floor() as i64 - self.origin[k];
+            c[k] = (x.max(0) as usize).min(self.dims[k] - 1);
         }
         c
     }
@@ -243,7 +255,8 @@ mod tests {
             pos.push(Vector::<3>::new(rnd(), 2.0 * rnd(), rnd()));
         }
         let r = 0.21;
-        let grid = CellGrid::build(&pos, r);
+        let ids: Vec<u64> = (0..pos.len() as u64).rev().collect();
+        let grid = CellGrid::build(&pos, &ids, r);
         let mut list = NeighborList::default();
         build_list(&pos, 500, r, &grid, &mut list, |i| i != 7);
         assert!(list.of(7).is_empty());

@@ -1,10 +1,15 @@
 //! Results on disk: the output directory (never silently overwritten), `case.toml`,
 //! HDF5 snapshots with an XDMF index that ParaView opens, and `stats.csv`.
+//!
+//! On several ranks, rank 0 writes the text files and the index; every snapshot is one
+//! HDF5 file written by all ranks through parallel HDF5 (MPI-IO): file and dataset creation
+//! are collective, and each rank writes its own contiguous block of rows.
 
 use std::fs;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use crate::comm::Comm;
 use crate::error::OutputError;
 
 /// Files this program writes into an output directory; `--force` removes exactly these.
@@ -58,9 +63,12 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), OutputError> {
     Ok(())
 }
 
-/// One snapshot's arrays, already ordered by particle id.
+/// One rank's block of a snapshot: rows [offset, offset + id.len()) of `total`, ordered by
+/// particle id.
 pub struct SnapshotData {
     pub dim: usize,
+    pub total: usize,
+    pub offset: usize,
     pub position: Vec<f64>,
     pub velocity: Vec<f64>,
     pub pressure: Vec<f64>,
@@ -78,33 +86,42 @@ struct SnapRecord {
 pub struct Output {
     dir: PathBuf,
     dim: usize,
+    /// Rank 0 writes the text files and the index.
+    root: bool,
     snaps: Vec<SnapRecord>,
     stats: Option<BufWriter<fs::File>>,
     pub bytes_written: u64,
 }
 
 impl Output {
-    pub fn new(dir: &Path, dim: usize) -> Output {
+    pub fn new(dir: &Path, dim: usize, root: bool) -> Output {
         Output {
             dir: dir.to_path_buf(),
             dim,
+            root,
             snaps: Vec::new(),
             stats: None,
             bytes_written: 0,
         }
     }
 
+    /// Writes a text file (rank 0 only; a no-op elsewhere).
     pub fn write_text(&mut self, name: &str, text: &str) -> Result<(), OutputError> {
+        if !self.root {
+            return Ok(());
+        }
         let p = self.dir.join(name);
         fs::write(&p, text).map_err(io_err(&p))?;
         self.bytes_written += text.len() as u64;
         Ok(())
     }
 
-    /// Writes `snapshots/snap_<step>.h5` (through a temporary name, so an interrupted write
-    /// never leaves a truncated snapshot under the final name) and rewrites the XDMF index.
+    /// Writes `snapshots/snap_<index>.h5` (through a temporary name, so an interrupted
+    /// write never leaves a truncated snapshot under the final name) and rewrites the XDMF
+    /// index. Collective: every rank passes its block.
     pub fn write_snapshot(
         &mut self,
+        comm: &Comm,
         index: usize,
         step: u64,
         time: f64,
@@ -113,65 +130,23 @@ impl Output {
         let name = format!("snap_{index:06}.h5");
         let fin = self.dir.join("snapshots").join(&name);
         let tmp = self.dir.join("snapshots").join(format!("{name}.tmp"));
-        let n = s.id.len();
-        let d = s.dim;
-        {
-            let e = h5_err(&tmp);
-            let f = hdf5::File::create(&tmp).map_err(&e)?;
-            let pos = ndarray::ArrayView2::from_shape((n, d), &s.position).map_err(|x| {
-                OutputError::Hdf5 {
-                    path: tmp.display().to_string(),
-                    msg: x.to_string(),
-                }
-            })?;
-            let vel = ndarray::ArrayView2::from_shape((n, d), &s.velocity).map_err(|x| {
-                OutputError::Hdf5 {
-                    path: tmp.display().to_string(),
-                    msg: x.to_string(),
-                }
-            })?;
-            f.new_dataset_builder()
-                .with_data(pos)
-                .create("position")
-                .map_err(&e)?;
-            f.new_dataset_builder()
-                .with_data(vel)
-                .create("velocity")
-                .map_err(&e)?;
-            f.new_dataset_builder()
-                .with_data(&s.pressure[..])
-                .create("pressure")
-                .map_err(&e)?;
-            f.new_dataset_builder()
-                .with_data(&s.fluid[..])
-                .create("fluid")
-                .map_err(&e)?;
-            f.new_dataset_builder()
-                .with_data(&s.kind[..])
-                .create("kind")
-                .map_err(&e)?;
-            f.new_dataset_builder()
-                .with_data(&s.id[..])
-                .create("id")
-                .map_err(&e)?;
-            f.new_attr::<f64>()
-                .create("time")
-                .and_then(|a| a.write_scalar(&time))
-                .map_err(&e)?;
-            f.new_attr::<u64>()
-                .create("step")
-                .and_then(|a| a.write_scalar(&step))
-                .map_err(&e)?;
-            f.close().map_err(&e)?;
+        let result = write_h5(comm, &tmp, step, time, s);
+        // Every rank has closed the file before it is renamed.
+        comm.barrier();
+        result?;
+        if self.root {
+            fs::rename(&tmp, &fin).map_err(io_err(&fin))?;
+            self.bytes_written += fs::metadata(&fin).map(|m| m.len()).unwrap_or(0);
         }
-        fs::rename(&tmp, &fin).map_err(io_err(&fin))?;
-        self.bytes_written += fs::metadata(&fin).map(|m| m.len()).unwrap_or(0);
         self.snaps.push(SnapRecord {
             time,
             file: format!("snapshots/{name}"),
-            n,
+            n: s.total,
         });
-        self.write_xdmf()
+        if self.root {
+            self.write_xdmf()?;
+        }
+        Ok(())
     }
 
     fn write_xdmf(&mut self) -> Result<(), OutputError> {
@@ -225,8 +200,11 @@ impl Output {
         Ok(())
     }
 
-    /// Appends one row to `stats.csv`, writing the header first.
+    /// Appends one row to `stats.csv`, writing the header first (rank 0 only).
     pub fn stats_row(&mut self, header: &[String], row: &[String]) -> Result<(), OutputError> {
+        if !self.root {
+            return Ok(());
+        }
         let p = self.dir.join("stats.csv");
         if self.stats.is_none() {
             let f = fs::File::create(&p).map_err(io_err(&p))?;
@@ -251,4 +229,68 @@ impl Output {
     pub fn snapshot_count(&self) -> usize {
         self.snaps.len()
     }
+}
+
+/// Creates the snapshot file (collectively on several ranks) and writes this rank's rows.
+fn write_h5(
+    comm: &Comm,
+    path: &Path,
+    step: u64,
+    time: f64,
+    s: &SnapshotData,
+) -> Result<(), OutputError> {
+    let e = h5_err(path);
+    let shape_err = |x: ndarray::ShapeError| OutputError::Hdf5 {
+        path: path.display().to_string(),
+        msg: x.to_string(),
+    };
+    let f = match comm.raw_for_hdf5() {
+        Some(raw) if comm.size() > 1 => hdf5::File::with_options()
+            .with_fapl(|p| p.mpio(raw, None))
+            .create(path)
+            .map_err(&e)?,
+        _ => hdf5::File::create(path).map_err(&e)?,
+    };
+    let (n, d, total, lo) = (s.id.len(), s.dim, s.total, s.offset);
+    let rows = lo..lo + n;
+    let pos = ndarray::ArrayView2::from_shape((n, d), &s.position).map_err(shape_err)?;
+    let vel = ndarray::ArrayView2::from_shape((n, d), &s.velocity).map_err(shape_err)?;
+    for (name, v) in [("position", pos), ("velocity", vel)] {
+        let ds = f
+            .new_dataset::<f64>()
+            .shape((total, d))
+            .create(name)
+            .map_err(&e)?;
+        if n > 0 {
+            ds.write_slice(v, (rows.clone(), ..)).map_err(&e)?;
+        }
+    }
+    fn column<T: hdf5::H5Type>(
+        f: &hdf5::File,
+        name: &str,
+        total: usize,
+        rows: std::ops::Range<usize>,
+        v: &[T],
+    ) -> hdf5::Result<()> {
+        let ds = f.new_dataset::<T>().shape(total).create(name)?;
+        if !v.is_empty() {
+            ds.write_slice(v, rows)?;
+        }
+        Ok(())
+    }
+    column(&f, "pressure", total, rows.clone(), &s.pressure).map_err(&e)?;
+    column(&f, "fluid", total, rows.clone(), &s.fluid).map_err(&e)?;
+    column(&f, "kind", total, rows.clone(), &s.kind).map_err(&e)?;
+    column(&f, "id", total, rows, &s.id).map_err(&e)?;
+    f.new_attr::<f64>()
+        .create("time")
+        .and_then(|a| a.write_scalar(&time))
+        .map_err(&e)?;
+    f.new_attr::<u64>()
+        .create("step")
+        .and_then(|a| a.write_scalar(&step))
+        .map_err(&e)?;
+    // Every dataset and attribute handle is dropped by now, as a parallel close requires.
+    f.close().map_err(&e)?;
+    Ok(())
 }

@@ -3,6 +3,9 @@
 
 use crate::Vector;
 
+/// `Particles::partner` of a particle without a partner.
+pub const NO_PARTNER: u64 = u64::MAX;
+
 /// What a particle is. Stored as u8 in snapshots (0 fluid, 1 wall, 2 dummy).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
@@ -24,6 +27,9 @@ pub struct Particles<const D: usize> {
     pub fluid: Vec<i32>,
     pub kind: Vec<Kind>,
     pub id: Vec<u64>,
+    /// Global id of a dummy particle's wall partner (its pressure source); `NO_PARTNER`
+    /// for every other particle.
+    pub partner: Vec<u64>,
     /// Particles [0, n_owned) are owned by this rank; the rest are ghosts.
     pub n_owned: usize,
 }
@@ -44,6 +50,7 @@ impl<const D: usize> Particles<D> {
         self.fluid.push(fluid);
         self.kind.push(kind);
         self.id.push(id);
+        self.partner.push(NO_PARTNER);
         self.n_owned = self.pos.len();
     }
 
@@ -66,8 +73,82 @@ impl<const D: usize> Particles<D> {
         apply(&mut self.fluid, perm);
         apply(&mut self.kind, perm);
         apply(&mut self.id, perm);
+        apply(&mut self.partner, perm);
+    }
+
+    /// Drops the ghosts, keeping the owned particles.
+    pub fn truncate_to_owned(&mut self) {
+        let n = self.n_owned;
+        self.pos.truncate(n);
+        self.vel.truncate(n);
+        self.pressure.truncate(n);
+        self.fluid.truncate(n);
+        self.kind.truncate(n);
+        self.id.truncate(n);
+        self.partner.truncate(n);
+    }
+
+    /// Words of one packed particle record (see `pack`).
+    pub const RECORD: usize = 2 * D + 5;
+
+    /// Appends particle i's fields to `out` as `RECORD` 64-bit words (floats by their bits,
+    /// so a record travels bit-exactly).
+    pub fn pack(&self, i: usize, out: &mut Vec<u64>) {
+        out.extend(self.pos[i].iter().map(|x| x.to_bits()));
+        out.extend(self.vel[i].iter().map(|x| x.to_bits()));
+        out.push(self.pressure[i].to_bits());
+        out.push(self.fluid[i] as i64 as u64);
+        out.push(self.kind[i] as u64);
+        out.push(self.id[i]);
+        out.push(self.partner[i]);
+    }
+
+    /// Appends the particles of packed records at the end (as ghosts, or as owned particles
+    /// when the caller then moves `n_owned`).
+    pub fn unpack_all(&mut self, words: &[u64]) {
+        for r in words.chunks_exact(Self::RECORD) {
+            let mut x = Vector::<D>::zeros();
+            let mut v = Vector::<D>::zeros();
+            for k in 0..D {
+                x[k] = f64::from_bits(r[k]);
+                v[k] = f64::from_bits(r[D + k]);
+            }
+            self.pos.push(x);
+            self.vel.push(v);
+            self.pressure.push(f64::from_bits(r[2 * D]));
+            self.fluid.push(r[2 * D + 1] as i64 as i32);
+            self.kind.push(match r[2 * D + 2] {
+                0 => Kind::Fluid,
+                1 => Kind::Wall,
+                _ => Kind::Dummy,
+            });
+            self.id.push(r[2 * D + 3]);
+            self.partner.push(r[2 * D + 4]);
+        }
+    }
+
+    /// Keeps the owned particles where `keep(i)`, in order; ghosts must be dropped first.
+    pub fn retain_owned(&mut self, keep: &[bool]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut w = 0;
+            for i in 0..keep.len() {
+                if keep[i] {
+                    v[w] = v[i];
+                    w += 1;
+                }
+            }
+            v.truncate(w);
+        }
+        apply(&mut self.pos, keep);
+        apply(&mut self.vel, keep);
+        apply(&mut self.pressure, keep);
+        apply(&mut self.fluid, keep);
+        apply(&mut self.kind, keep);
+        apply(&mut self.id, keep);
+        apply(&mut self.partner, keep);
+        self.n_owned = self.pos.len();
     }
 
     /// Bytes held per particle by these arrays.
-    pub const BYTES_PER_PARTICLE: usize = 2 * D * 8 + 8 + 4 + 1 + 8;
+    pub const BYTES_PER_PARTICLE: usize = 2 * D * 8 + 8 + 4 + 1 + 8 + 8;
 }

@@ -10,11 +10,13 @@ use rayon::prelude::*;
 use crate::collision::Collision;
 use crate::comm::{Comm, Reduce};
 use crate::config::{axis_names, Case, Face};
+use crate::decomp::{Slabs, DUMMY_LOAD};
 use crate::error::SimError;
+use crate::halo::{migrate, Halo};
 use crate::lattice::{Lattice, LatticeConstants};
 use crate::neighbor::{build_list, CellGrid, NeighborList};
 use crate::output::{prepare_dir, Output, SnapshotData};
-use crate::particles::{Kind, Particles};
+use crate::particles::{Kind, Particles, NO_PARTNER};
 use crate::pressure::cg::CgWork;
 use crate::pressure::gradient::PressureGradient;
 use crate::pressure::ppe::{PpeInputs, PpeSystem};
@@ -125,12 +127,45 @@ pub struct Summary {
     pub us_per_particle_step: std::collections::BTreeMap<String, f64>,
     pub snapshots: usize,
     pub output_bytes: u64,
+    /// Times the slabs were re-cut.
+    pub rebalances: u64,
+    pub per_rank: Vec<RankFigures>,
+}
+
+/// Figures of one rank, for the end-of-run summary.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct RankFigures {
+    pub rank: usize,
+    pub owned: usize,
+    pub ghosts: usize,
+    /// Mean over steps.
+    pub ghosts_mean: f64,
+    pub bytes_sent_per_step: f64,
+    pub halo_seconds: f64,
+    pub migration_seconds: f64,
+    pub reduction_seconds: f64,
+    pub reductions_per_step: f64,
+    /// This rank's load (fluid and wall particles plus DUMMY_LOAD per dummy) over the mean.
+    pub load_ratio: f64,
 }
 
 pub struct Simulation<const D: usize> {
     case: Case,
     p: Particles<D>,
-    partner: Vec<u32>,
+    /// Local index (owned or ghost) of each owned dummy's wall partner, else u32::MAX.
+    partner_local: Vec<u32>,
+    slabs: Slabs,
+    halo: Halo,
+    /// Global particle count (fixed).
+    total: u64,
+    /// Halo depth of wall particles (deep enough for every dummy to see its partner) and
+    /// of all others (r_e).
+    depth_wall: f64,
+    depth: f64,
+    rebalances: u64,
+    ghost_sum: u64,
+    /// An error of rank 0's output, raised at the next agreement point.
+    pending: Option<SimError>,
     rho: Vec<f64>,
     mu: Vec<f64>,
     nd: Vec<f64>,
@@ -175,36 +210,49 @@ fn bytes_per_particle<const D: usize>(neighbours: f64) -> f64 {
 }
 
 impl<const D: usize> Simulation<D> {
-    pub fn new(case: Case) -> Result<Simulation<D>, SimError> {
+    /// Builds the case's particles and distributes them over the ranks of `comm` in
+    /// balanced z-slabs. Collective.
+    pub fn new(case: Case, comm: &Comm) -> Result<Simulation<D>, SimError> {
         let scene = Scene::<D>::build(&case)?;
         let lattice = scene.lattice;
         let dp = case.particles.spacing;
         let re = case.support_radius();
         let consts = LatticeConstants::compute::<D>(lattice, dp, re);
         let volume = lattice.volume_factor() * dp.powi(D as i32);
-        let n = scene.particles.len();
-        let fl = &case.fluids;
-        let rho: Vec<f64> = scene
-            .particles
-            .fluid
+        let mut particles = scene.particles;
+        // Partners by global id (ids are the scene's indices); the vertical reach of a
+        // dummy to its partner sets the halo depth of walls.
+        let mut reach: f64 = 0.0;
+        for (i, &w) in scene.partner.iter().enumerate() {
+            if w != u32::MAX {
+                let w = w as usize;
+                particles.partner[i] = particles.id[w];
+                reach = reach.max((particles.pos[i][D - 1] - particles.pos[w][D - 1]).abs());
+            }
+        }
+        let total = particles.len() as u64;
+        let depth = re * (1.0 + 1e-9);
+        let depth_wall = re.max(reach) * (1.0 + 1e-9);
+        // Every rank builds the same scene; each contributes every size-th particle to the
+        // histogram the cuts come from, then keeps its own slab.
+        let (rank, size) = (comm.rank(), comm.size());
+        let picked: Vec<usize> = (rank..particles.len()).step_by(size).collect();
+        let zs: Vec<f64> = picked.iter().map(|&i| particles.pos[i][D - 1]).collect();
+        let kinds: Vec<Kind> = picked.iter().map(|&i| particles.kind[i]).collect();
+        let slabs = Slabs::balanced(comm, &zs, |k| load_of(kinds[k]), depth_wall)?;
+        let keep: Vec<bool> = particles
+            .pos
             .iter()
-            .map(|&f| fl[f.max(0) as usize].density)
+            .map(|x| slabs.owner(x[D - 1]) == rank)
             .collect();
-        let mu: Vec<f64> = scene
-            .particles
-            .fluid
-            .iter()
-            .map(|&f| {
-                let f = &fl[f.max(0) as usize];
-                f.density * f.viscosity
-            })
-            .collect();
+        particles.retain_owned(&keep);
+        let n = particles.len();
         let gv = case.gravity();
         let mut g = Vector::<D>::zeros();
         for k in 0..D {
             g[k] = gv[k];
         }
-        let nu_max = fl.iter().map(|f| f.viscosity).fold(0.0, f64::max);
+        let nu_max = case.fluids.iter().map(|f| f.viscosity).fold(0.0, f64::max);
         let faces = case.faces()?;
         let grad = GradientScheme::from_name(&case.pressure.gradient)?;
         let source = SourceScheme::from_name(&case.pressure.source)?;
@@ -214,10 +262,18 @@ impl<const D: usize> Simulation<D> {
             restitution: case.collision.restitution,
         });
         let mut sim = Simulation {
-            p: scene.particles,
-            partner: scene.partner,
-            rho,
-            mu,
+            p: particles,
+            partner_local: Vec::new(),
+            slabs,
+            halo: Halo::default(),
+            total,
+            depth_wall,
+            depth,
+            rebalances: 0,
+            ghost_sum: 0,
+            pending: None,
+            rho: Vec::new(),
+            mu: Vec::new(),
             nd: vec![0.0; n],
             count: vec![0; n],
             div: vec![0.0; n],
@@ -251,14 +307,85 @@ impl<const D: usize> Simulation<D> {
             case,
         };
         sim.reorder();
+        let r = sim.layout(comm);
+        agree(comm, r)?;
         sim.search();
         Ok(sim)
     }
 
-    pub fn report(&self) -> CaseReport {
-        let scene_counts = SceneCounts::of(&self.p, self.case.fluids.len());
-        let nb = self.list.indices.len() as f64 / self.p.n_owned.max(1) as f64;
+    /// Builds the ghost layer over the owned particles and sizes every per-particle array
+    /// for owned + ghost particles. Collective.
+    fn layout(&mut self, comm: &Comm) -> Result<(), SimError> {
+        let (dw, d) = (self.depth_wall, self.depth);
+        self.halo.build(&mut self.p, &self.slabs, comm, |k| {
+            if k == Kind::Wall {
+                dw
+            } else {
+                d
+            }
+        });
         let n = self.p.len();
+        self.ghost_sum += self.halo.ghosts() as u64;
+        let fl = &self.case.fluids;
+        self.rho.clear();
+        self.rho
+            .extend(self.p.fluid.iter().map(|&f| fl[f.max(0) as usize].density));
+        self.mu.clear();
+        self.mu.extend(self.p.fluid.iter().map(|&f| {
+            let f = &fl[f.max(0) as usize];
+            f.density * f.viscosity
+        }));
+        self.nd.resize(n, 0.0);
+        self.count.resize(n, 0);
+        self.div.resize(n, 0.0);
+        self.surface.resize(n, false);
+        self.phat.resize(n, 0.0);
+        self.scratch.resize(n, Vector::<D>::zeros());
+        // Each owned dummy's partner, among the local (owned or ghost) walls.
+        let walls: std::collections::HashMap<u64, u32> = (0..n)
+            .filter(|&i| self.p.kind[i] == Kind::Wall)
+            .map(|i| (self.p.id[i], i as u32))
+            .collect();
+        self.partner_local.clear();
+        for i in 0..self.p.n_owned {
+            let w = self.p.partner[i];
+            self.partner_local.push(if w == NO_PARTNER {
+                u32::MAX
+            } else {
+                match walls.get(&w) {
+                    Some(&j) => j,
+                    None => {
+                        return Err(SimError::Internal(format!(
+                            "the wall partner (id {w}) of dummy particle id {} is not in the halo of rank {}",
+                            self.p.id[i],
+                            comm.rank()
+                        )))
+                    }
+                }
+            });
+        }
+        Ok(())
+    }
+
+    /// This rank's load for balancing.
+    fn load(&self) -> f64 {
+        self.p.kind[..self.p.n_owned]
+            .iter()
+            .map(|&k| load_of(k))
+            .sum()
+    }
+
+    /// Counts over all ranks. Collective.
+    pub fn report(&self, comm: &Comm) -> CaseReport {
+        let mut scene_counts = SceneCounts::of(&self.p, self.case.fluids.len());
+        for c in scene_counts.per_fluid.iter_mut() {
+            *c = comm.sum_u64(*c as u64) as usize;
+        }
+        scene_counts.wall = comm.sum_u64(scene_counts.wall as u64) as usize;
+        scene_counts.dummy = comm.sum_u64(scene_counts.dummy as u64) as usize;
+        let owned = comm.sum_u64(self.p.n_owned as u64);
+        let nb = comm.sum_u64(self.list.indices.len() as u64) as f64 / owned.max(1) as f64;
+        let n = owned as usize;
         CaseReport {
             counts: scene_counts,
             lattice: self.lattice,
@@ -270,33 +397,17 @@ impl<const D: usize> Simulation<D> {
         }
     }
 
-    /// Sorts owned particles by cell for memory locality, carrying every per-particle array.
+    /// Sorts the owned particles by cell for memory locality (ghosts must be dropped first;
+    /// `layout` rebuilds the derived arrays).
     fn reorder(&mut self) {
-        let grid = CellGrid::build(&self.p.pos, self.re);
+        self.p.truncate_to_owned();
+        let grid = CellGrid::build(&self.p.pos, &self.p.id, self.re);
         let perm = grid.cell_order(self.p.n_owned);
-        let mut new_of_old = vec![u32::MAX; self.p.len()];
-        for (new, &old) in perm.iter().enumerate() {
-            new_of_old[old] = new as u32;
-        }
         self.p.permute(&perm);
-        let remap = |v: &[f64]| -> Vec<f64> { perm.iter().map(|&o| v[o]).collect() };
-        self.rho = remap(&self.rho);
-        self.mu = remap(&self.mu);
-        self.partner = perm
-            .iter()
-            .map(|&o| {
-                let w = self.partner[o];
-                if w == u32::MAX {
-                    w
-                } else {
-                    new_of_old[w as usize]
-                }
-            })
-            .collect();
     }
 
     fn search(&mut self) {
-        let grid = CellGrid::build(&self.p.pos, self.re);
+        let grid = CellGrid::build(&self.p.pos, &self.p.id, self.re);
         // Dummy particles need no neighbours of their own: they only serve as neighbours.
         let kind = &self.p.kind;
         build_list(
@@ -343,6 +454,12 @@ impl<const D: usize> Simulation<D> {
         let c_lap = self.c_lap();
         let c_grad = D as f64 / self.consts.n0;
 
+        // 0. The ghosts take the positions and velocities of the last correction.
+        timers.time(Phase::Halo, || {
+            self.halo.forward_vectors(comm, n_owned, &mut self.p.pos);
+            self.halo.forward_vectors(comm, n_owned, &mut self.p.vel);
+        });
+
         // 1. Predict: u* = u + dt (nu lap u + g), r* = r + dt u*.
         timers.time(Phase::Explicit, || {
             let (pos, vel, kind) = (&self.p.pos, &self.p.vel, &self.p.kind);
@@ -373,16 +490,30 @@ impl<const D: usize> Simulation<D> {
                 });
         });
 
-        // 2. Migration / domain check (one rank: particles may only leave the domain).
-        timers.time(Phase::Migration, || self.check_domain())?;
-
-        // 3. Neighbour search at the predicted positions.
-        timers.time(Phase::Search, || {
-            if self.step.is_multiple_of(REORDER_INTERVAL) {
-                self.reorder();
+        // 2. Domain check, then migration of the particles that left this rank's slab
+        //    (after re-cutting the slabs when the load is out of balance).
+        timers.time(Phase::Migration, || -> Result<(), SimError> {
+            let r = self.check_domain();
+            agree(comm, r)?;
+            if comm.size() > 1
+                && (self.step + 1).is_multiple_of(self.case.parallel.rebalance_interval)
+            {
+                self.rebalance(comm)?;
             }
-            self.search();
-        });
+            migrate(&mut self.p, &self.slabs, comm, self.total)?;
+            Ok(())
+        })?;
+        if self.step.is_multiple_of(REORDER_INTERVAL) {
+            timers.time(Phase::Search, || self.reorder());
+        }
+
+        // 3. New ghost layer, then the neighbour search at the predicted positions.
+        timers.time(Phase::Halo, || -> Result<(), SimError> {
+            let r = self.layout(comm);
+            agree(comm, r)
+        })?;
+        let n_owned = self.p.n_owned;
+        timers.time(Phase::Search, || self.search());
 
         // 4. Collision of too-close pairs.
         if let Some(col) = self.collision {
@@ -410,6 +541,10 @@ impl<const D: usize> Simulation<D> {
                     self.p.vel[i] += dv;
                     self.p.pos[i] += dv * dt;
                 }
+            });
+            timers.time(Phase::Halo, || {
+                self.halo.forward_vectors(comm, n_owned, &mut self.p.pos);
+                self.halo.forward_vectors(comm, n_owned, &mut self.p.vel);
             });
         }
 
@@ -441,6 +576,17 @@ impl<const D: usize> Simulation<D> {
                     *s = kind[i] != Kind::Dummy && ((cc as f64) < beta_n0 || nn < beta_nd);
                 });
         });
+        timers.time(Phase::Halo, || {
+            let surface = &mut self.surface;
+            let (own, ghosts) = surface.split_at_mut(n_owned);
+            let own: &[bool] = own;
+            self.halo.forward_by(
+                comm,
+                n_owned,
+                |i| own[i] as u8,
+                |g, v: u8| ghosts[g - n_owned] = v != 0,
+            );
+        });
 
         // 6. Pressure Poisson equation: assemble and solve.
         let prm = PpeParams {
@@ -462,11 +608,21 @@ impl<const D: usize> Simulation<D> {
                 div: &self.div,
             };
             self.ppe.assemble(&inp, n_owned, &self.list, &prm);
-            let (pres, po) = (&self.p.pressure, &self.ppe.particle_of);
+            // Warm start: last pressures of the unknowns, then of the ghost unknowns.
+            let (pres, po, row_of) = (&self.p.pressure, &self.ppe.particle_of, &self.ppe.row_of);
             self.x.clear();
             self.x.extend(po.iter().map(|&i| pres[i as usize]));
+            self.x.extend((n_owned..pres.len()).map(|g| {
+                if row_of[g] != u32::MAX {
+                    pres[g]
+                } else {
+                    0.0
+                }
+            }));
         });
         let st = timers.time(Phase::Cg, || {
+            let (halo, row_of) = (&self.halo, &self.ppe.row_of);
+            let nrows = self.ppe.matrix.nrows();
             pressure::solve(
                 &self.ppe.matrix,
                 &self.ppe.rhs,
@@ -476,8 +632,27 @@ impl<const D: usize> Simulation<D> {
                 self.precond,
                 comm,
                 &mut self.cg_ws,
+                self.total,
+                |v: &mut [f64]| {
+                    let (rows, ghosts) = v.split_at_mut(nrows);
+                    let rows: &[f64] = rows;
+                    halo.forward_by(
+                        comm,
+                        n_owned,
+                        |i| {
+                            let r = row_of[i];
+                            if r == u32::MAX {
+                                0.0
+                            } else {
+                                rows[r as usize]
+                            }
+                        },
+                        |g, val| ghosts[g - n_owned] = val,
+                    );
+                },
             )
         });
+        timers.transfer(Phase::Cg, Phase::Halo, st.refresh_seconds);
         self.cg_iter_sum += st.iterations as u64;
         self.cg_iter_max = self.cg_iter_max.max(st.iterations);
         self.cg_matvec_s += st.matvec_seconds;
@@ -495,7 +670,7 @@ impl<const D: usize> Simulation<D> {
 
         // 7. Correct: u = u* - dt grad(p) / rho, r = r* + dt (u - u*).
         timers.time(Phase::Correct, || {
-            self.scatter_pressure();
+            self.scatter_pressure(comm);
             let (pos, pres, kind, rho, list) = (
                 &self.p.pos,
                 &self.p.pressure,
@@ -539,8 +714,9 @@ impl<const D: usize> Simulation<D> {
     }
 
     /// Pressure of every particle from the solution: unknowns from x, free-surface particles
-    /// zero, dummies hydrostatically extrapolated from their wall particle.
-    fn scatter_pressure(&mut self) {
+    /// zero, dummies hydrostatically extrapolated from their wall particle (which may be a
+    /// ghost, hence the refresh in between). Ghost pressures are refreshed. Collective.
+    fn scatter_pressure(&mut self, comm: &Comm) {
         let n_owned = self.p.n_owned;
         for i in 0..n_owned {
             let r = self.ppe.row_of[i];
@@ -555,9 +731,10 @@ impl<const D: usize> Simulation<D> {
                 self.p.pressure[i] = 0.0;
             }
         }
+        self.halo.forward(comm, n_owned, &mut self.p.pressure);
         for i in 0..n_owned {
             if self.p.kind[i] == Kind::Dummy {
-                let w = self.partner[i];
+                let w = self.partner_local[i];
                 self.p.pressure[i] = if w == u32::MAX {
                     0.0
                 } else {
@@ -566,6 +743,24 @@ impl<const D: usize> Simulation<D> {
                 };
             }
         }
+        self.halo.forward(comm, n_owned, &mut self.p.pressure);
+    }
+
+    /// Re-cuts the slabs when the load imbalance max/mean exceeds the threshold; the next
+    /// migration moves the particles. Collective.
+    fn rebalance(&mut self, comm: &Comm) -> Result<(), SimError> {
+        let load = self.load();
+        let [max] = comm.max_n([load]);
+        let mean = comm.sum(load) / comm.size() as f64;
+        if mean <= 0.0 || max / mean <= self.case.parallel.rebalance_threshold {
+            return Ok(());
+        }
+        let n = self.p.n_owned;
+        let zs: Vec<f64> = self.p.pos[..n].iter().map(|x| x[D - 1]).collect();
+        let kind = &self.p.kind;
+        self.slabs = Slabs::balanced(comm, &zs, |i| load_of(kind[i]), self.depth_wall)?;
+        self.rebalances += 1;
+        Ok(())
     }
 
     /// Fluid particles may not leave through an open face nor pass behind the wall layers.
@@ -686,10 +881,21 @@ impl<const D: usize> Simulation<D> {
                 hi[k] = hi[k].max(p.pos[i][k]);
             }
         }
-        let umax = comm.max(umax).sqrt();
-        let ke = comm.sum(ke);
-        let nf = comm.sum_u64(nf);
-        let ns = comm.sum_u64(ns);
+        // Two reductions: sums, and maxima (minima as negated maxima).
+        let [ke, nf, ns] = comm.sum_n([ke, nf as f64, ns as f64]);
+        let (nf, ns) = (nf as u64, ns as u64);
+        let mut mx = [0.0; 7];
+        mx[0] = umax;
+        for k in 0..D {
+            mx[1 + k] = -lo[k];
+            mx[1 + D + k] = hi[k];
+        }
+        let mx = comm.max_n(mx);
+        let umax = mx[0].sqrt();
+        for k in 0..D {
+            lo[k] = -mx[1 + k];
+            hi[k] = mx[1 + D + k];
+        }
         let mut row = vec![
             self.step.to_string(),
             format!("{:.9e}", self.time),
@@ -702,21 +908,42 @@ impl<const D: usize> Simulation<D> {
             ns.to_string(),
         ];
         for l in lo {
-            row.push(format!("{:.9e}", comm.min(l)));
+            row.push(format!("{l:.9e}"));
         }
         for h in hi {
-            row.push(format!("{:.9e}", comm.max(h)));
+            row.push(format!("{h:.9e}"));
         }
         Ok(row)
     }
 
-    /// The owned particles' arrays ordered by id.
-    pub fn snapshot(&self) -> SnapshotData {
+    /// This rank's block of the snapshot: particles are sent to rank id * ranks / N, so rank
+    /// r holds the contiguous ids [r N / ranks, (r + 1) N / ranks), ordered by id. Collective.
+    pub fn snapshot(&self, comm: &Comm) -> SnapshotData {
         let p = &self.p;
+        let size = comm.size() as u64;
+        let n_total = self.total;
+        let dest = |id: u64| ((id as u128 * size as u128) / n_total.max(1) as u128) as usize;
         let mut order: Vec<usize> = (0..p.n_owned).collect();
         order.sort_unstable_by_key(|&i| p.id[i]);
+        let w = Particles::<D>::RECORD;
+        let mut counts = vec![0usize; comm.size()];
+        let mut send = Vec::with_capacity(order.len() * w);
+        // Ids sorted ascending means destinations ascending: records already grouped.
+        for &i in &order {
+            counts[dest(p.id[i])] += w;
+            p.pack(i, &mut send);
+        }
+        let recv = comm.all_to_all_v(&send, &counts);
+        let mut block = Particles::<D>::default();
+        block.unpack_all(&recv);
+        let mut order: Vec<usize> = (0..block.len()).collect();
+        order.sort_unstable_by_key(|&i| block.id[i]);
+        let rank = comm.rank() as u64;
+        let offset = (rank as u128 * n_total as u128 / size as u128) as usize;
         let mut s = SnapshotData {
             dim: D,
+            total: n_total as usize,
+            offset,
             position: Vec::with_capacity(order.len() * D),
             velocity: Vec::with_capacity(order.len() * D),
             pressure: Vec::with_capacity(order.len()),
@@ -725,17 +952,17 @@ impl<const D: usize> Simulation<D> {
             id: Vec::with_capacity(order.len()),
         };
         for &i in &order {
-            s.position.extend(p.pos[i].iter());
-            s.velocity.extend(p.vel[i].iter());
-            s.pressure.push(p.pressure[i]);
-            s.fluid.push(p.fluid[i]);
-            s.kind.push(p.kind[i] as u8);
-            s.id.push(p.id[i]);
+            s.position.extend(block.pos[i].iter());
+            s.velocity.extend(block.vel[i].iter());
+            s.pressure.push(block.pressure[i]);
+            s.fluid.push(block.fluid[i]);
+            s.kind.push(block.kind[i] as u8);
+            s.id.push(block.id[i]);
         }
         s
     }
 
-    /// Runs the case to its end time, writing output under `opts.out_dir`.
+    /// Runs the case to its end time, writing output under `opts.out_dir`. Collective.
     pub fn run(&mut self, comm: &Comm, opts: &RunOptions) -> Result<Summary, SimError> {
         let wall0 = Instant::now();
         let mut timers = std::mem::take(&mut self.timers);
@@ -746,8 +973,22 @@ impl<const D: usize> Simulation<D> {
         let summary = self.summary(wall0.elapsed().as_secs_f64(), &out, comm);
         let text = toml::to_string(&summary).unwrap_or_default();
         let mut out = out;
-        out.write_text("summary.toml", &text)?;
+        let r = out
+            .write_text("summary.toml", &text)
+            .map_err(SimError::from);
+        agree(comm, r)?;
         Ok(summary)
+    }
+
+    /// Writes a snapshot of the current state. Collective.
+    fn write_snapshot(&self, out: &mut Output, comm: &Comm) -> Result<(), SimError> {
+        let idx = out.snapshot_count();
+        let data = self.snapshot(comm);
+        let r = out
+            .write_snapshot(comm, idx, self.step, self.time, &data)
+            .and_then(|_| out.flush())
+            .map_err(SimError::from);
+        agree(comm, r)
     }
 
     #[allow(clippy::type_complexity)]
@@ -759,9 +1000,19 @@ impl<const D: usize> Simulation<D> {
         timers: &mut Timers,
     ) -> Result<(Output, Result<(), SimError>), SimError> {
         let dir = opts.out_dir.clone();
-        prepare_dir(&dir, opts.force)?;
-        let mut out = Output::new(&dir, D);
-        out.write_text("case.toml", &self.case.to_toml()?)?;
+        let r = if comm.is_root() {
+            prepare_dir(&dir, opts.force).map_err(SimError::from)
+        } else {
+            Ok(())
+        };
+        agree(comm, r)?;
+        let mut out = Output::new(&dir, D, comm.is_root());
+        let r = self
+            .case
+            .to_toml()
+            .map_err(SimError::from)
+            .and_then(|t| out.write_text("case.toml", &t).map_err(SimError::from));
+        agree(comm, r)?;
         let header = self.stats_header();
         let end = self.case.time.end;
         let interval = self.case.output.interval;
@@ -771,15 +1022,15 @@ impl<const D: usize> Simulation<D> {
             .dt_min
             .unwrap_or(self.case.time.dt_max * 1e-4);
         let mut next_out = interval;
-        let row = self.stats_row(comm)?;
-        out.stats_row(&header, &row)?;
-        timers.time(Phase::Output, || {
-            out.write_snapshot(0, self.step, self.time, &self.snapshot())
-        })?;
+        let row = agree(comm, self.stats_row(comm))?;
+        let r = out.stats_row(&header, &row).map_err(SimError::from);
+        agree(comm, r)?;
+        timers.time(Phase::Output, || self.write_snapshot(&mut out, comm))?;
         let mut last_snap_step = self.step;
         let mut last_progress = Instant::now();
+        let max_steps = self.case.time.max_steps.unwrap_or(u64::MAX);
         let result: Result<(), SimError> = (|| {
-            while self.time < end * (1.0 - 1e-12) {
+            while self.time < end * (1.0 - 1e-12) && self.step < max_steps {
                 let limits = self.limits(comm);
                 let mut dt = limits.dt();
                 if self.time + dt > end {
@@ -794,21 +1045,18 @@ impl<const D: usize> Simulation<D> {
                     });
                 }
                 self.advance_timed(dt, comm, timers)?;
-                let row = timers.time(Phase::Stats, || self.stats_row(comm))?;
-                self.timers
-                    .time(Phase::Output, || out.stats_row(&header, &row))?;
+                let row = timers.time(Phase::Stats, || agree(comm, self.stats_row(comm)))?;
+                // A failed stats write on rank 0 stops every rank at the next check.
+                if let Err(e) = timers.time(Phase::Output, || out.stats_row(&header, &row)) {
+                    self.pending = Some(e.into());
+                }
                 let due = interval > 0.0 && self.time >= next_out - 1e-9 * dt;
-                let last = self.time >= end * (1.0 - 1e-12);
+                let last = self.time >= end * (1.0 - 1e-12) || self.step >= max_steps;
                 if due || last {
                     while interval > 0.0 && next_out <= self.time + 1e-9 * dt {
                         next_out += interval;
                     }
-                    let idx = out.snapshot_count();
-                    timers.time(Phase::Output, || -> Result<(), SimError> {
-                        out.write_snapshot(idx, self.step, self.time, &self.snapshot())?;
-                        out.flush()?;
-                        Ok(())
-                    })?;
+                    timers.time(Phase::Output, || self.write_snapshot(&mut out, comm))?;
                     last_snap_step = self.step;
                 }
                 if !opts.quiet
@@ -837,14 +1085,16 @@ impl<const D: usize> Simulation<D> {
                     );
                 }
             }
-            Ok(())
+            let r = self.pending.take().map_or(Ok(()), Err);
+            agree(comm, r)
         })();
         // On failure, keep what was computed: a final diagnostic snapshot and the stats.
+        // Every rank has the error (errors are agreed), so the collective write is safe.
         if result.is_err() && self.step != last_snap_step {
-            let idx = out.snapshot_count();
-            let _ = out.write_snapshot(idx, self.step, self.time, &self.snapshot());
+            let _ = self.write_snapshot(&mut out, comm);
         }
-        out.flush()?;
+        let r = out.flush().map_err(SimError::from);
+        agree(comm, r)?;
         Ok((out, result))
     }
 
@@ -866,6 +1116,40 @@ impl<const D: usize> Simulation<D> {
             "non_pressure".into(),
             (total - pressure - comm.max(self.timers.seconds(Phase::Output))) / ps * 1e6,
         );
+        let steps = self.step.max(1) as f64;
+        let c = comm.counters.get();
+        let load = self.load();
+        let loads = comm.all_gather_f64(load);
+        let mean_load = loads.iter().sum::<f64>() / loads.len() as f64;
+        let mine = [
+            self.p.n_owned as f64,
+            self.halo.ghosts() as f64,
+            self.ghost_sum as f64 / (self.step + 1) as f64,
+            c.neighbour_bytes as f64 / steps,
+            self.timers.seconds(Phase::Halo),
+            self.timers.seconds(Phase::Migration),
+            c.reduction_seconds,
+            c.reductions as f64 / steps,
+        ];
+        let gathered: Vec<Vec<f64>> = mine.iter().map(|&v| comm.all_gather_f64(v)).collect();
+        let per_rank = (0..comm.size())
+            .map(|r| RankFigures {
+                rank: r,
+                owned: gathered[0][r] as usize,
+                ghosts: gathered[1][r] as usize,
+                ghosts_mean: gathered[2][r],
+                bytes_sent_per_step: gathered[3][r],
+                halo_seconds: gathered[4][r],
+                migration_seconds: gathered[5][r],
+                reduction_seconds: gathered[6][r],
+                reductions_per_step: gathered[7][r],
+                load_ratio: if mean_load > 0.0 {
+                    loads[r] / mean_load
+                } else {
+                    1.0
+                },
+            })
+            .collect();
         Summary {
             wall_seconds: wall,
             steps: self.step,
@@ -881,11 +1165,40 @@ impl<const D: usize> Simulation<D> {
             } else {
                 0.0
             },
-            neighbours_per_particle: self.list.indices.len() as f64 / self.p.n_owned.max(1) as f64,
+            neighbours_per_particle: comm.sum_u64(self.list.indices.len() as u64) as f64
+                / n.max(1) as f64,
             us_per_particle_step: us,
             snapshots: out.snapshot_count(),
             output_bytes: out.bytes_written,
+            rebalances: self.rebalances,
+            per_rank,
         }
+    }
+}
+
+/// Load weight of one particle for the slab balance.
+fn load_of(k: Kind) -> f64 {
+    if k == Kind::Dummy {
+        DUMMY_LOAD
+    } else {
+        1.0
+    }
+}
+
+/// Makes a per-rank result collective: if any rank failed, every rank returns an error
+/// (its own, or the lowest failing rank's message), so no rank is left waiting in a
+/// collective. Collective.
+pub fn agree<T>(comm: &Comm, r: Result<T, SimError>) -> Result<T, SimError> {
+    if comm.size() == 1 {
+        return r;
+    }
+    let msg = r.as_ref().err().map(|e| e.to_string());
+    match comm.first_failure(msg) {
+        None => r,
+        Some((rank, msg)) => match r {
+            Err(e) if rank == comm.rank() => Err(e),
+            _ => Err(SimError::OnRank { rank, msg }),
+        },
     }
 }
 
@@ -954,5 +1267,36 @@ impl Summary {
             self.snapshots,
             self.output_bytes as f64 / (1 << 20) as f64
         );
+        if self.ranks > 1 {
+            println!("per rank ({} rebalances):", self.rebalances);
+            println!(
+                "  {:>4} {:>10} {:>9} {:>11} {:>12} {:>8} {:>10} {:>10} {:>9} {:>6}",
+                "rank",
+                "owned",
+                "ghosts",
+                "ghosts mean",
+                "bytes/step",
+                "halo s",
+                "migrate s",
+                "reduce s",
+                "reduce/st",
+                "load"
+            );
+            for r in &self.per_rank {
+                println!(
+                    "  {:>4} {:>10} {:>9} {:>11.0} {:>12.0} {:>8.3} {:>10.3} {:>10.3} {:>9.1} {:>6.3}",
+                    r.rank,
+                    r.owned,
+                    r.ghosts,
+                    r.ghosts_mean,
+                    r.bytes_sent_per_step,
+                    r.halo_seconds,
+                    r.migration_seconds,
+                    r.reduction_seconds,
+                    r.reductions_per_step,
+                    r.load_ratio
+                );
+            }
+        }
     }
 }

@@ -89,6 +89,12 @@ impl Timers {
         out
     }
 
+    /// Moves `s` seconds from one phase to another (time measured inside another phase).
+    pub fn transfer(&mut self, from: Phase, to: Phase, s: f64) {
+        self.seconds[from.index()] -= s;
+        self.seconds[to.index()] += s;
+    }
+
     pub fn seconds(&self, phase: Phase) -> f64 {
         self.seconds[phase.index()]
     }

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::ppe::CsrMatrix;
 use super::precond::Preconditioner;
-use super::SUM_CHUNK as CH;
+use super::{exact_sums, SUM_CHUNK as CH};
 use crate::comm::Reduce;
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -21,6 +21,8 @@ pub struct CgStats {
     pub matvec_seconds: f64,
     /// Bytes streamed by those products (see `CsrMatrix::matvec_bytes`).
     pub matvec_bytes: f64,
+    /// Seconds spent refreshing ghost entries before the products.
+    pub refresh_seconds: f64,
 }
 
 /// Work vectors kept between solves.
@@ -32,11 +34,14 @@ pub struct CgWork {
     inv_d: Vec<f64>,
 }
 
-fn ordered_sum(parts: Vec<f64>) -> f64 {
-    parts.iter().sum()
-}
-
-/// Solves A x = b to the relative residual `tol`; x holds the initial guess on entry.
+/// Solves A x = b to the relative residual `tol`.
+///
+/// The matrix has `a.nrows()` rows (this rank's unknowns) and may reference ghost columns
+/// past them (unknowns owned by the neighbouring ranks). `x` holds the initial guess for
+/// the rows and the ghosts; `refresh(v)` fills the ghost part `v[nrows..]` of a vector from
+/// its owners before every matrix-vector product. Dot products are reproducible sums
+/// (`exact_sums`, `n_bound` at least the global number of rows): the iterates are
+/// bit-identical on any number of ranks and threads.
 #[allow(clippy::too_many_arguments)]
 pub fn solve<R: Reduce>(
     a: &CsrMatrix,
@@ -47,11 +52,14 @@ pub fn solve<R: Reduce>(
     pre: Preconditioner,
     comm: &R,
     ws: &mut CgWork,
+    n_bound: u64,
+    mut refresh: impl FnMut(&mut [f64]),
 ) -> CgStats {
     let n = a.nrows();
+    let n_ext = x.len();
     let mut st = CgStats::default();
     ws.r.resize(n, 0.0);
-    ws.p.resize(n, 0.0);
+    ws.p.resize(n_ext, 0.0);
     ws.q.resize(n, 0.0);
     match pre {
         Preconditioner::Jacobi => {
@@ -61,36 +69,36 @@ pub fn solve<R: Reduce>(
     }
     let CgWork { r, p, q, inv_d } = ws;
     let inv_d: &[f64] = inv_d;
+    let max3 = |a: [f64; 3], b: [f64; 3]| [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])];
 
-    // r = b - A x, p = M^-1 r; partials of |b|^2, |r|^2, r.z.
+    // r = b - A x, p = M^-1 r; then |b|^2, |r|^2, r.z.
     let xs: &[f64] = x;
-    let parts: Vec<[f64; 3]> = r
+    let m = r
         .par_chunks_mut(CH)
         .zip(p.par_chunks_mut(CH))
         .enumerate()
         .map(|(c, (rc, pc))| {
-            let mut s = [0.0; 3];
+            let mut m = [0.0f64; 3];
             for k in 0..rc.len() {
                 let i = c * CH + k;
                 let ri = b[i] - a.row_times(i, xs);
                 rc[k] = ri;
                 pc[k] = inv_d[i] * ri;
-                s[0] += b[i] * b[i];
-                s[1] += ri * ri;
-                s[2] += ri * pc[k];
+                m = max3(
+                    m,
+                    [(b[i] * b[i]).abs(), (ri * ri).abs(), (ri * pc[k]).abs()],
+                );
             }
-            s
+            m
         })
-        .collect();
-    let mut s = [0.0; 3];
-    for q in &parts {
-        for k in 0..3 {
-            s[k] += q[k];
-        }
-    }
-    let [bb, rr0, rz0] = comm.sum_n(s);
+        .reduce(|| [0.0; 3], max3);
+    let m = comm.max_n(m);
+    let (rs, ps): (&[f64], &[f64]) = (r, p);
+    let [bb, rr0, rz0] = exact_sums(n, n_bound, m, comm, |i| {
+        [b[i] * b[i], rs[i] * rs[i], rs[i] * ps[i]]
+    });
     if bb == 0.0 {
-        x.iter_mut().for_each(|v| *v = 0.0);
+        x[..n].iter_mut().for_each(|v| *v = 0.0);
         st.converged = true;
         return st;
     }
@@ -105,50 +113,53 @@ pub fn solve<R: Reduce>(
     for it in 1..=max_iter {
         // q = A p, p.q
         let t0 = Instant::now();
+        refresh(&mut p[..]);
+        st.refresh_seconds += t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
         let ps: &[f64] = p;
-        let pq = ordered_sum(
-            q.par_chunks_mut(CH)
-                .enumerate()
-                .map(|(c, qc)| {
-                    let mut s = 0.0;
-                    for (k, qk) in qc.iter_mut().enumerate() {
-                        let i = c * CH + k;
-                        *qk = a.row_times(i, ps);
-                        s += ps[i] * *qk;
-                    }
-                    s
-                })
-                .collect(),
-        );
+        let mq = q
+            .par_chunks_mut(CH)
+            .enumerate()
+            .map(|(c, qc)| {
+                let mut m = 0.0f64;
+                for (k, qk) in qc.iter_mut().enumerate() {
+                    let i = c * CH + k;
+                    *qk = a.row_times(i, ps);
+                    m = m.max((ps[i] * *qk).abs());
+                }
+                m
+            })
+            .reduce(|| 0.0, f64::max);
         st.matvec_seconds += t0.elapsed().as_secs_f64();
         st.matvec_bytes += bytes;
-        let pq = comm.sum(pq);
-        let alpha = rz / pq;
-        // x += alpha p, r -= alpha q; partials of |r|^2 and r.z
+        let mq = comm.max_n([mq]);
         let qs: &[f64] = q;
-        let parts: Vec<[f64; 2]> = x
+        let [pq] = exact_sums(n, n_bound, mq, comm, |i| [ps[i] * qs[i]]);
+        let alpha = rz / pq;
+        // x += alpha p, r -= alpha q; then |r|^2 and r.z
+        let m = x[..n]
             .par_chunks_mut(CH)
             .zip(r.par_chunks_mut(CH))
             .enumerate()
             .map(|(c, (xc, rc))| {
-                let mut s = [0.0; 2];
+                let mut m = [0.0f64; 2];
                 for k in 0..xc.len() {
                     let i = c * CH + k;
                     xc[k] += alpha * ps[i];
                     let ri = rc[k] - alpha * qs[i];
                     rc[k] = ri;
-                    s[0] += ri * ri;
-                    s[1] += ri * ri * inv_d[i];
+                    m[0] = m[0].max(ri * ri);
+                    m[1] = m[1].max((ri * ri * inv_d[i]).abs());
                 }
-                s
+                m
             })
-            .collect();
-        let mut s = [0.0; 2];
-        for q in &parts {
-            s[0] += q[0];
-            s[1] += q[1];
-        }
-        let [rr, rz_new] = comm.sum_n(s);
+            .reduce(|| [0.0; 2], |a, b| [a[0].max(b[0]), a[1].max(b[1])]);
+        let m = comm.max_n(m);
+        let rs: &[f64] = r;
+        let [rr, rz_new] = exact_sums(n, n_bound, m, comm, |i| {
+            let r2 = rs[i] * rs[i];
+            [r2, r2 * inv_d[i]]
+        });
         st.iterations = it;
         st.residual = rr.sqrt() / bnorm;
         if st.residual < tol {
@@ -160,8 +171,7 @@ pub fn solve<R: Reduce>(
         }
         let beta = rz_new / rz;
         rz = rz_new;
-        let rs: &[f64] = r;
-        p.par_chunks_mut(CH).enumerate().for_each(|(c, pc)| {
+        p[..n].par_chunks_mut(CH).enumerate().for_each(|(c, pc)| {
             for (k, pk) in pc.iter_mut().enumerate() {
                 let i = c * CH + k;
                 *pk = inv_d[i] * rs[i] + beta * *pk;
@@ -208,6 +218,8 @@ mod tests {
             Preconditioner::Jacobi,
             &comm,
             &mut ws,
+            n as u64,
+            |_| {},
         );
         assert!(st.converged, "{st:?}");
         let err = x
@@ -226,6 +238,8 @@ mod tests {
             Preconditioner::Jacobi,
             &comm,
             &mut ws,
+            n as u64,
+            |_| {},
         );
         assert_eq!(st2.iterations, 0);
     }

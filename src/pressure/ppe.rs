@@ -74,8 +74,9 @@ pub struct PpeInputs<'a, const D: usize> {
     pub div: &'a [f64],
 }
 
-/// The assembled system: row r is particle `particle_of[r]`; `row_of[i]` is the row of
-/// particle i or `u32::MAX`.
+/// The assembled system: row r is owned particle `particle_of[r]`; `row_of[i]` is the row
+/// of owned particle i, the column `nrows + (g - n_owned)` of a ghost unknown g (owned by a
+/// neighbouring rank), or `u32::MAX`.
 #[derive(Debug, Clone, Default)]
 pub struct PpeSystem {
     pub matrix: CsrMatrix,
@@ -112,6 +113,11 @@ impl PpeSystem {
             }
         }
         let nrows = self.particle_of.len();
+        for g in n_owned..n_all {
+            if is_unknown(inp.kind[g], inp.surface[g]) {
+                self.row_of[g] = (nrows + g - n_owned) as u32;
+            }
+        }
         const CHUNK: usize = 1024;
         let nchunk = nrows.div_ceil(CHUNK);
         let re = prm.re;
