@@ -165,14 +165,14 @@ pub fn migrate<const D: usize>(
         let mut keep = vec![true; p.n_owned];
         let mut to_lo = Vec::new();
         let mut to_hi = Vec::new();
-        for i in 0..p.n_owned {
+        for (i, k) in keep.iter_mut().enumerate() {
             let o = slabs.owner(p.pos[i][D - 1]);
             if o < r {
                 p.pack(i, &mut to_lo);
-                keep[i] = false;
+                *k = false;
             } else if o > r {
                 p.pack(i, &mut to_hi);
-                keep[i] = false;
+                *k = false;
             }
         }
         let sent = keep.iter().filter(|k| !**k).count();

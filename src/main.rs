@@ -97,6 +97,12 @@ fn parse_args() -> Result<Args> {
 fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
     let mut sim = Simulation::<D>::new(case.clone(), comm)?;
     let report = sim.report(comm);
+    // Test seam: a panic on the named rank must abort the whole job (tests/mpi.rs).
+    if let Ok(r) = std::env::var("MPSFLOW_TEST_PANIC_RANK") {
+        if r.parse::<usize>().ok() == Some(comm.rank()) && args.command == "run" {
+            panic!("MPSFLOW_TEST_PANIC_RANK={r}: deliberate panic on rank {r}");
+        }
+    }
     if args.command == "check" {
         if comm.is_root() {
             report.print(&case);

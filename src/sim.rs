@@ -916,8 +916,9 @@ impl<const D: usize> Simulation<D> {
         Ok(row)
     }
 
-    /// This rank's block of the snapshot: particles are sent to rank id * ranks / N, so rank
-    /// r holds the contiguous ids [r N / ranks, (r + 1) N / ranks), ordered by id. Collective.
+    /// This rank's block of the snapshot: particles are sent to rank floor(id ranks / N), so
+    /// rank r holds the contiguous ids [ceil(r N / ranks), ceil((r + 1) N / ranks)), ordered
+    /// by id. Collective.
     pub fn snapshot(&self, comm: &Comm) -> SnapshotData {
         let p = &self.p;
         let size = comm.size() as u64;
@@ -939,7 +940,8 @@ impl<const D: usize> Simulation<D> {
         let mut order: Vec<usize> = (0..block.len()).collect();
         order.sort_unstable_by_key(|&i| block.id[i]);
         let rank = comm.rank() as u64;
-        let offset = (rank as u128 * n_total as u128 / size as u128) as usize;
+        // The first id with dest(id) = rank: ceil(rank N / ranks).
+        let offset = (rank as u128 * n_total as u128).div_ceil(size as u128) as usize;
         let mut s = SnapshotData {
             dim: D,
             total: n_total as usize,

@@ -325,29 +325,6 @@ fn cg_not_converging_is_an_error_with_the_fix() {
 }
 
 #[test]
-fn more_ranks_than_supported_stop_at_once_without_output() {
-    let out = out_dir("mpirun_np2");
-    let case = root().join("cases/hydrostatic_2d.toml");
-    let (ok, text) = mpirun(
-        2,
-        &[
-            "run",
-            case.to_str().unwrap(),
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-    );
-    assert!(!ok, "{text}");
-    assert_eq!(
-        text.matches("this version runs on one MPI rank").count(),
-        1,
-        "{text}"
-    );
-    assert!(!out.exists());
-}
-
-#[test]
 fn pnd_source_clamping_and_compressibility_run() {
     let (ok, text, out) = run_with(
         "hydrostatic_2d.toml",

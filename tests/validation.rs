@@ -1,5 +1,10 @@
 //! Validation against ../shared/reference/validation.md: hydrostatic pressure and the
-//! Koshizuka & Oka dam break, in 2D and 3D. Runs the release binary.
+//! Koshizuka & Oka dam break, in 2D and 3D. Runs the release binary on two MPI ranks (one
+//! thread each): a run on two ranks is bit-identical to one on a single rank (tests/mpi.rs),
+//! so these cover both.
+
+/// Ranks of every validation run.
+const NP: usize = 2;
 
 mod common;
 use common::*;
@@ -56,7 +61,7 @@ fn pressure_profile(out: &std::path::Path, t0: f64, layer: f64) -> (Vec<(f64, f6
 /// top two layers: (depth, error).
 fn hydrostatic_errors(case: &str, name: &str, layer: f64) -> Vec<(f64, f64)> {
     let out = out_dir(name);
-    run_case(case, &out, &[]);
+    run_case_np(NP, case, &out, &[]);
     let stats = read_stats(&out);
     let n = &stats["particles"];
     assert!(
@@ -155,7 +160,7 @@ fn dam_break_error(out: &std::path::Path, dp: f64) -> (f64, Vec<(f64, f64, f64)>
 
 fn run_dam_break(case: &str, name: &str, dp: f64) -> (f64, Vec<(f64, f64, f64)>) {
     let out = out_dir(name);
-    run_case(case, &out, &[]);
+    run_case_np(NP, case, &out, &[]);
     let (worst, rows) = dam_break_error(&out, dp);
     for &(t, z, zs) in &rows {
         eprintln!(

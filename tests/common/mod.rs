@@ -20,14 +20,38 @@ pub fn out_dir(name: &str) -> PathBuf {
     d
 }
 
-/// Runs `mpsflow run` and panics with its output if it fails.
+/// Runs `mpsflow run` on one rank and panics with its output if it fails.
 pub fn run_case(case: &str, out: &Path, sets: &[&str]) -> String {
-    let mut cmd = Command::new(bin());
+    run_case_np(1, case, out, sets)
+}
+
+/// Runs `mpsflow run` on `np` ranks (mpirun, one thread per rank, when np > 1) and panics
+/// with its output if it fails.
+pub fn run_case_np(np: usize, case: &str, out: &Path, sets: &[&str]) -> String {
+    let mut cmd = if np > 1 {
+        let mut c = Command::new("mpirun");
+        c.env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+            .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+            .args([
+                "--oversubscribe",
+                "--bind-to",
+                "none",
+                "-np",
+                &np.to_string(),
+            ])
+            .arg(bin());
+        c
+    } else {
+        Command::new(bin())
+    };
     cmd.arg("run")
         .arg(root().join("cases").join(case))
         .arg("--out")
         .arg(out)
         .arg("--quiet");
+    if np > 1 {
+        cmd.args(["--threads", "1"]);
+    }
     for s in sets {
         cmd.arg("--set").arg(s);
     }

@@ -1,0 +1,205 @@
+//! The z-slab decomposition against one rank: equivalence (matched by id), determinism,
+//! and failures on one rank stopping the whole job. Runs the release binary under mpirun.
+
+mod common;
+use common::*;
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// The last snapshot of a run, by id: id -> (position, velocity).
+fn last_state(out: &Path) -> (HashMap<u64, Vec<f64>>, usize) {
+    let snaps = snapshots(out);
+    let s = snaps.last().expect("no snapshot");
+    let d = s.dim;
+    let mut m = HashMap::new();
+    for (k, &id) in s.id.iter().enumerate() {
+        m.insert(id, s.position[k * d..(k + 1) * d].to_vec());
+    }
+    (m, d)
+}
+
+fn last_stat(out: &Path, col: &str) -> f64 {
+    *read_stats(out)[col].last().expect("empty stats")
+}
+
+/// Runs `case` for `steps` steps on 1 rank and on `np` ranks and compares them.
+fn compare(case: &str, name: &str, np: usize, steps: u64, dp: f64) {
+    let sets = [
+        &format!("time.max_steps={steps}")[..],
+        "time.end=100",
+        "output.interval=0",
+    ];
+    let a = out_dir(&format!("{name}_np1"));
+    run_case_np(1, case, &a, &sets);
+    let b = out_dir(&format!("{name}_np{np}"));
+    let text = run_case_np(np, case, &b, &sets);
+    assert!(text.contains(&format!("ranks: {np},")), "{text}");
+    assert_eq!(last_stat(&a, "step") as u64, steps);
+    assert_eq!(last_stat(&b, "step") as u64, steps);
+    let (pa, d) = last_state(&a);
+    let (pb, _) = last_state(&b);
+    assert_eq!(pa.len(), pb.len(), "particle counts differ");
+    let mut worst: f64 = 0.0;
+    for (id, xa) in &pa {
+        let xb = pb
+            .get(id)
+            .unwrap_or_else(|| panic!("id {id} missing on {np} ranks"));
+        for k in 0..d {
+            worst = worst.max((xa[k] - xb[k]).abs());
+        }
+    }
+    let ka = last_stat(&a, "kinetic_energy");
+    let kb = last_stat(&b, "kinetic_energy");
+    let rel = (ka - kb).abs() / ka.abs().max(f64::MIN_POSITIVE);
+    eprintln!("{case} after {steps} steps, 1 vs {np} ranks: max |dx| = {:.3e} d_p, KE rel. diff {rel:.3e}", worst / dp);
+    assert!(
+        worst <= 1e-6 * dp,
+        "positions differ by {:.3e} d_p",
+        worst / dp
+    );
+    assert!(rel <= 1e-8, "kinetic energy differs by {rel:.3e}");
+    assert!(ka > 0.0, "nothing moved");
+}
+
+#[test]
+fn dam_break_2d_on_two_ranks_matches_one_rank() {
+    compare("dam_break_2d.toml", "equiv_db2", 2, 200, 0.004);
+}
+
+#[test]
+fn dam_break_3d_on_two_ranks_matches_one_rank() {
+    compare("dam_break_3d.toml", "equiv_db3", 2, 50, 0.009125);
+}
+
+#[test]
+fn dam_break_2d_on_four_ranks_matches_one_rank() {
+    compare("dam_break_2d.toml", "equiv_db2_4", 4, 200, 0.004);
+}
+
+#[test]
+fn the_same_run_twice_on_two_ranks_is_bit_identical() {
+    let sets = ["time.max_steps=60", "time.end=100"];
+    let a = out_dir("repeat_a");
+    let b = out_dir("repeat_b");
+    run_case_np(2, "dam_break_2d.toml", &a, &sets);
+    run_case_np(2, "dam_break_2d.toml", &b, &sets);
+    let sa = std::fs::read(a.join("stats.csv")).expect("stats");
+    let sb = std::fs::read(b.join("stats.csv")).expect("stats");
+    assert_eq!(sa, sb, "stats.csv differs between two identical runs");
+    let xa = snapshots(&a);
+    let xb = snapshots(&b);
+    assert_eq!(xa.len(), xb.len());
+    for (s, t) in xa.iter().zip(&xb) {
+        assert_eq!(s.id, t.id);
+        assert!(s
+            .position
+            .iter()
+            .zip(&t.position)
+            .all(|(p, q)| p.to_bits() == q.to_bits()));
+        assert!(s
+            .pressure
+            .iter()
+            .zip(&t.pressure)
+            .all(|(p, q)| p.to_bits() == q.to_bits()));
+    }
+}
+
+#[test]
+fn snapshots_on_two_ranks_are_ordered_by_id_and_complete() {
+    let out = out_dir("np2_layout");
+    run_case_np(2, "hydrostatic_2d.toml", &out, &["time.end=0.02"]);
+    for s in snapshots(&out) {
+        let n = s.id.len() as u64;
+        assert!(s.id.iter().copied().eq(0..n), "ids not 0..{n} in order");
+        assert!(s.pressure.iter().all(|p| p.is_finite()));
+    }
+    let summary = std::fs::read_to_string(out.join("summary.toml")).expect("summary");
+    assert!(summary.contains("[[per_rank]]") && summary.contains("bytes_sent_per_step"));
+}
+
+#[test]
+fn a_panic_on_one_rank_aborts_the_job_at_once() {
+    let out = out_dir("np2_panic");
+    let case = root().join("cases/dam_break_2d.toml");
+    let t0 = Instant::now();
+    let o = std::process::Command::new("mpirun")
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("MPSFLOW_TEST_PANIC_RANK", "1")
+        .args(["--oversubscribe", "--bind-to", "none", "-np", "2"])
+        .arg(bin())
+        .args([
+            "run",
+            case.to_str().unwrap(),
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .expect("mpirun");
+    let text = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(text.contains("deliberate panic on rank 1"), "{text}");
+    assert!(t0.elapsed() < Duration::from_secs(60), "the job hung");
+}
+
+#[test]
+fn an_error_on_one_rank_stops_all_and_is_reported_once() {
+    // The open floor: particles leave through -y, which the bottom rank owns.
+    let out = out_dir("np2_open_floor");
+    let case = root().join("cases/hydrostatic_2d.toml");
+    let (ok, text) = mpirun(
+        2,
+        &[
+            "run",
+            case.to_str().unwrap(),
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "walls.faces=[\"-x\", \"+x\"]",
+            "--set",
+            "time.end=0.5",
+        ],
+    );
+    assert!(!ok, "{text}");
+    assert_eq!(
+        text.matches("left the domain through the open face -y")
+            .count(),
+        1,
+        "{text}"
+    );
+    // The failing state is kept: a diagnostic snapshot after the first one.
+    assert!(snapshots(&out).len() >= 2);
+}
+
+#[test]
+fn too_many_ranks_for_the_domain_is_a_clear_error() {
+    let out = out_dir("np4_thin");
+    let case = root().join("cases/hydrostatic_2d.toml");
+    // A tank (and its side walls) two layers deep cannot be cut into four slabs of at least r_e.
+    let (ok, text) = mpirun(
+        4,
+        &[
+            "run",
+            case.to_str().unwrap(),
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "domain.hi=[0.1, 0.012]",
+            "--set",
+            "region.0.hi=[0.1, 0.01]",
+        ],
+    );
+    assert!(!ok, "{text}");
+    assert_eq!(
+        text.matches("too many ranks for this domain").count(),
+        1,
+        "{text}"
+    );
+    assert!(text.contains("Run on at most"), "{text}");
+    assert!(!out.exists(), "output written before the error");
+}
