@@ -1,0 +1,144 @@
+#!/usr/bin/env python3
+"""Runs the scaling series for scripts/scaling and writes CSV and a PNG plot.
+
+Each run is `mpirun -np R mpsflow run cases/dam_break_3d.toml --threads T` for a fixed
+number of steps with no intermediate snapshots; the figures come from its summary.toml.
+Wall time per step excludes start-up (scene generation) but includes output of the first
+and last snapshots.
+"""
+import argparse
+import csv
+import os
+import statistics
+import subprocess
+import sys
+import tomllib
+
+CASE = "cases/dam_break_3d.toml"
+
+
+def run(out, ranks, threads, dp, steps):
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    cmd = []
+    if ranks > 1:
+        cmd = ["mpirun", "--oversubscribe", "--bind-to", "none", "-np", str(ranks)]
+    cmd += ["./target/release/mpsflow", "run", CASE, "--out", out, "--force", "--quiet",
+            "--threads", str(threads), "--set", f"particles.spacing={dp}",
+            "--set", f"time.max_steps={steps}", "--set", "time.end=100",
+            "--set", "output.interval=0"]
+    subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
+    with open(os.path.join(out, "summary.toml"), "rb") as f:
+        return tomllib.load(f)
+
+
+def point(args, series, ranks, threads, dp):
+    cores = os.cpu_count() or 1
+    rows = []
+    for r in range(args.repeats):
+        out = os.path.join(args.out, f"{series}_r{ranks}_t{threads}_{r}")
+        s = run(out, ranks, threads, dp, args.steps)
+        step_s = s["us_per_particle_step"]["total"] * 1e-6 * s["particles"]
+        pr = s.get("per_rank", [])
+        rows.append({
+            "wall_per_step": step_s,
+            "particles": s["particles"],
+            "cg": s["cg_mean_iterations"],
+            "halo": max((p["halo_seconds"] for p in pr), default=0.0) / max(s["steps"], 1),
+            "migration": max((p["migration_seconds"] for p in pr), default=0.0) / max(s["steps"], 1),
+            "reduction": max((p["reduction_seconds"] for p in pr), default=0.0) / max(s["steps"], 1),
+            "bytes": max((p["bytes_sent_per_step"] for p in pr), default=0.0),
+            "ghosts": max((p["ghosts_mean"] for p in pr), default=0.0),
+            "imbalance": max((p["load_ratio"] for p in pr), default=1.0),
+        })
+    med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
+    med.update(series=series, ranks=ranks, threads=threads, dp=dp,
+               oversubscribed=int(ranks * threads > cores))
+    print(f"{series:>6} ranks {ranks} x threads {threads}: {med['particles']} particles, "
+          f"{med['wall_per_step']*1e3:.1f} ms/step (median of {args.repeats}), "
+          f"CG {med['cg']:.0f} it, halo {med['halo']*1e3:.2f} ms, reductions "
+          f"{med['reduction']*1e3:.2f} ms, {med['bytes']/1e3:.0f} kB sent/step"
+          + ("  [oversubscribed]" if med["oversubscribed"] else ""), flush=True)
+    return med
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2, 4, 8])
+    ap.add_argument("--dp", type=float, default=0.005)
+    ap.add_argument("--weak-dp", type=float, default=0.0091)
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--out", default="out/scaling")
+    a = ap.parse_args()
+    os.makedirs(a.out, exist_ok=True)
+    print(f"cores: {os.cpu_count()}, steps per run: {a.steps}, repeats: {a.repeats}")
+    rows = []
+    for r in a.ranks:
+        rows.append(point(a, "strong", r, 1, a.dp))
+    for r in a.ranks:
+        rows.append(point(a, "weak", r, 1, a.weak_dp * r ** (-1.0 / 3.0)))
+    # Hybrid: the same strong-scaling case as ranks x threads on all cores.
+    cores = os.cpu_count() or 1
+    for r in a.ranks:
+        if r <= cores and cores % r == 0 and cores // r > 1:
+            rows.append(point(a, "hybrid", r, cores // r, a.dp))
+    t1 = {s: next((x["wall_per_step"] for x in rows if x["series"] == s and x["ranks"] == 1), None)
+          for s in ("strong", "weak")}
+    for x in rows:
+        base = t1["weak" if x["series"] == "weak" else "strong"]
+        if base is None:
+            x["efficiency"] = float("nan")
+        elif x["series"] == "weak":
+            # Work grows with the ranks: efficiency = T1 N_R / (N_1 T_R) per particle.
+            n1 = next(y["particles"] for y in rows if y["series"] == "weak" and y["ranks"] == 1)
+            x["efficiency"] = base * x["particles"] / (n1 * x["wall_per_step"])
+        else:
+            x["efficiency"] = base / (x["ranks"] * x["threads"] * x["wall_per_step"])
+    keys = ["series", "ranks", "threads", "oversubscribed", "dp", "particles", "wall_per_step",
+            "efficiency", "cg", "halo", "migration", "reduction", "bytes", "ghosts", "imbalance"]
+    path = os.path.join(a.out, "scaling.csv")
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+        w.writeheader()
+        for x in rows:
+            w.writerow(x)
+    print(f"\n{'series':>6} {'ranks':>5} {'thr':>3} {'particles':>9} {'ms/step':>8} {'eff':>5} "
+          f"{'halo ms':>7} {'red. ms':>7} {'kB/step':>8} {'imbal':>5}")
+    for x in rows:
+        print(f"{x['series']:>6} {x['ranks']:>5} {x['threads']:>3} {x['particles']:>9} "
+              f"{x['wall_per_step']*1e3:>8.1f} {x['efficiency']:>5.2f} {x['halo']*1e3:>7.2f} "
+              f"{x['reduction']*1e3:>7.2f} {x['bytes']/1e3:>8.0f} {x['imbalance']:>5.2f}"
+              + ("  oversubscribed" if x["oversubscribed"] else ""))
+    print(f"wrote {path}")
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib missing: no plot (scripts/setup --plots)", file=sys.stderr)
+        return
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    for s, m in (("strong", "o-"), ("weak", "s-"), ("hybrid", "^--")):
+        xs = [x for x in rows if x["series"] == s]
+        if not xs:
+            continue
+        ax[0].plot([x["ranks"] for x in xs], [x["wall_per_step"] * 1e3 for x in xs], m, label=s)
+        ax[1].plot([x["ranks"] for x in xs], [x["efficiency"] for x in xs], m, label=s)
+    for k in range(2):
+        ax[k].set_xscale("log", base=2)
+        ax[k].set_xlabel("MPI ranks")
+        ax[k].axvline(cores, color="grey", lw=0.8, ls=":")
+        ax[k].legend()
+    ax[0].set_ylabel("wall time per step [ms]")
+    ax[1].set_ylabel("parallel efficiency")
+    ax[1].axhline(0.85, color="red", lw=0.8, ls="--")
+    ax[1].set_ylim(0, 1.2)
+    fig.suptitle(f"3D dam break, one thread per rank (dotted: {cores} cores)")
+    fig.tight_layout()
+    png = os.path.join(a.out, "scaling.png")
+    fig.savefig(png, dpi=110)
+    print(f"wrote {png}")
+
+
+if __name__ == "__main__":
+    main()
