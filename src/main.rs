@@ -134,32 +134,54 @@ fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
 
 /// Errors are printed once (by rank 0), as the chain of causes, and the process exits 1.
 fn main() {
-    let comm = if std::env::args().nth(1).as_deref() == Some("run") {
-        Comm::init()
-    } else {
-        Comm::serial()
-    };
-    if let Err(e) = real_main(&comm) {
-        if comm.is_root() {
-            eprintln!("Error: {e:#}");
+    let code = match parse_args().and_then(|args| {
+        let mut pool = rayon::ThreadPoolBuilder::new();
+        if let Some(n) = args.threads {
+            pool = pool.num_threads(n);
         }
-        drop(comm);
-        std::process::exit(1);
-    }
+        let pool = pool.build().context("cannot set up the thread pool")?;
+        Ok((args, pool))
+    }) {
+        // Before MPI starts, the launcher's rank variable keeps the other ranks quiet.
+        Err(e) => {
+            let rank = std::env::var("OMPI_COMM_WORLD_RANK")
+                .or_else(|_| std::env::var("PMI_RANK"))
+                .unwrap_or_default();
+            if rank.is_empty() || rank == "0" {
+                eprintln!("Error: {e:#}");
+            }
+            1
+        }
+        // The whole run inside the pool: this thread is one of its workers, so a parallel
+        // loop on one thread runs in place instead of waking another thread. MPI is
+        // initialised, called and finalised on this one thread.
+        Ok((args, pool)) => pool.install(|| {
+            let comm = if args.command == "run" {
+                Comm::init()
+            } else {
+                Comm::serial()
+            };
+            let code = match real_main(&comm, &args) {
+                Ok(()) => 0,
+                Err(e) => {
+                    if comm.is_root() {
+                        eprintln!("Error: {e:#}");
+                    }
+                    1
+                }
+            };
+            drop(comm);
+            code
+        }),
+    };
+    std::process::exit(code);
 }
 
-fn real_main(comm: &Comm) -> Result<()> {
-    let args = parse_args()?;
-    if let Some(n) = args.threads {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .context("cannot set up the thread pool")?;
-    }
+fn real_main(comm: &Comm, args: &Args) -> Result<()> {
     let case = Case::load(&args.case, &args.sets)
         .with_context(|| format!("in case {}", args.case.display()))?;
     match case.dim {
-        2 => run_dim::<2>(case, &args, comm),
-        _ => run_dim::<3>(case, &args, comm),
+        2 => run_dim::<2>(case, args, comm),
+        _ => run_dim::<3>(case, args, comm),
     }
 }

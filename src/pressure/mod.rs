@@ -70,6 +70,16 @@ pub fn det_sum(n: usize, f: impl Fn(usize) -> f64 + Sync) -> f64 {
 /// Fraction bits kept below the integer part of a scaled term.
 const FRAC_BITS: i32 = 52;
 
+/// a (|a| < 2^61) as a fixed-point integer with FRAC_BITS fraction bits, cut toward zero.
+/// Casts instead of `f64::trunc`, which is a libm call on baseline x86-64: the cast is one
+/// instruction, `hi as f64` is exact (the value came from an f64) and so is `a - hi`.
+#[inline(always)]
+fn to_fixed(a: f64, frac: f64) -> i128 {
+    let hi = a as i64;
+    let lo = ((a - hi as f64) * frac) as i64;
+    ((hi as i128) << FRAC_BITS) + lo as i128
+}
+
 /// Reproducible global sums of K quantities: the same value on any number of ranks and
 /// threads, bit for bit. Each term is scaled by a power of two chosen from the global
 /// maximum `max_abs[k]` of its magnitude (so that even `n_bound` terms of that size fit in
@@ -101,10 +111,7 @@ pub fn exact_sums<const K: usize, R: crate::comm::Reduce>(
             for i in c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n) {
                 let t = term(i);
                 for k in 0..K {
-                    let a = t[k] * scale[k];
-                    let hi = a.trunc();
-                    let lo = ((a - hi) * frac).trunc();
-                    acc[k] += ((hi as i64 as i128) << FRAC_BITS) + lo as i64 as i128;
+                    acc[k] += to_fixed(t[k] * scale[k], frac);
                 }
             }
             acc
