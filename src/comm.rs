@@ -209,14 +209,16 @@ impl Comm {
         String::from_utf8_lossy(&bytes).into_owned()
     }
 
-    /// Sends `to_lo` to rank - 1 and `to_hi` to rank + 1 (nothing past the ends) and returns
-    /// (what rank - 1 sent up, what rank + 1 sent down). With `counts` the receive sizes are
-    /// known (a refresh over cached send lists) and only the data travels.
+    /// Sends `to_lo` to rank - 1 and `to_hi` to rank + 1 and returns (what rank - 1 sent
+    /// up, what rank + 1 sent down). Past the ends nothing travels, unless `ring` (a
+    /// periodic vertical axis): then rank 0 and the last rank are neighbours. With `counts`
+    /// the receive sizes are known (a refresh over cached send lists) and only data travels.
     pub fn exchange_neighbours<T>(
         &self,
         to_lo: &[T],
         to_hi: &[T],
         counts: Option<(usize, usize)>,
+        ring: bool,
     ) -> (Vec<T>, Vec<T>)
     where
         T: Equivalence + Copy + Default,
@@ -227,69 +229,64 @@ impl Comm {
         let (n_lo, n_hi) = match counts {
             Some(c) => c,
             None => {
-                let lo = self.shift_up(w, &[to_hi.len() as u64], 1);
-                let hi = self.shift_down(w, &[to_lo.len() as u64], 1);
+                let lo = self.shift(w, &[to_hi.len() as u64], 1, true, ring);
+                let hi = self.shift(w, &[to_lo.len() as u64], 1, false, ring);
                 (
                     lo.first().copied().unwrap_or(0) as usize,
                     hi.first().copied().unwrap_or(0) as usize,
                 )
             }
         };
-        let from_lo = self.shift_up(w, to_hi, n_lo);
-        let from_hi = self.shift_down(w, to_lo, n_hi);
+        let from_lo = self.shift(w, to_hi, n_lo, true, ring);
+        let from_hi = self.shift(w, to_lo, n_hi, false, ring);
+        let (has_lo, has_hi) = self.neighbours(ring);
         let mut c = self.counters.get();
-        c.neighbour_bytes += (std::mem::size_of_val(to_lo) + std::mem::size_of_val(to_hi)) as u64;
-        c.neighbour_messages += (self.rank > 0) as u64 + (self.rank + 1 < self.size) as u64;
+        if has_lo {
+            c.neighbour_bytes += std::mem::size_of_val(to_lo) as u64;
+            c.neighbour_messages += 1;
+        }
+        if has_hi {
+            c.neighbour_bytes += std::mem::size_of_val(to_hi) as u64;
+            c.neighbour_messages += 1;
+        }
         self.counters.set(c);
         (from_lo, from_hi)
     }
 
-    /// Every rank sends `up` to rank + 1 and receives `n` items from rank - 1.
-    fn shift_up<T: Equivalence + Copy + Default>(
-        &self,
-        w: &SimpleCommunicator,
-        up: &[T],
-        n: usize,
-    ) -> Vec<T> {
-        let has_lo = self.rank > 0;
-        let has_hi = self.rank + 1 < self.size;
-        let mut buf = vec![T::default(); if has_lo { n } else { 0 }];
-        match (has_lo, has_hi) {
-            (true, true) => {
-                let hi = w.process_at_rank(self.rank as i32 + 1);
-                let lo = w.process_at_rank(self.rank as i32 - 1);
-                p2p::send_receive_into(up, &hi, &mut buf[..], &lo);
-            }
-            (false, true) => w.process_at_rank(self.rank as i32 + 1).send(up),
-            (true, false) => {
-                w.process_at_rank(self.rank as i32 - 1)
-                    .receive_into(&mut buf[..]);
-            }
-            (false, false) => {}
-        }
-        buf
+    /// Whether this rank has a neighbour below and above.
+    fn neighbours(&self, ring: bool) -> (bool, bool) {
+        (self.rank > 0 || ring, self.rank + 1 < self.size || ring)
     }
 
-    /// Every rank sends `down` to rank - 1 and receives `n` items from rank + 1.
-    fn shift_down<T: Equivalence + Copy + Default>(
+    /// One direction of the neighbour exchange: `up` sends `send` to rank + 1 and receives
+    /// `n` items from rank - 1; otherwise down (to rank - 1, from rank + 1).
+    fn shift<T: Equivalence + Copy + Default>(
         &self,
         w: &SimpleCommunicator,
-        down: &[T],
+        send: &[T],
         n: usize,
+        up: bool,
+        ring: bool,
     ) -> Vec<T> {
-        let has_lo = self.rank > 0;
-        let has_hi = self.rank + 1 < self.size;
-        let mut buf = vec![T::default(); if has_hi { n } else { 0 }];
-        match (has_lo, has_hi) {
+        let (has_lo, has_hi) = self.neighbours(ring);
+        let size = self.size as i32;
+        let lo = (self.rank as i32 + size - 1) % size;
+        let hi = (self.rank as i32 + 1) % size;
+        let (has_dest, dest, has_src, src) = if up {
+            (has_hi, hi, has_lo, lo)
+        } else {
+            (has_lo, lo, has_hi, hi)
+        };
+        let mut buf = vec![T::default(); if has_src { n } else { 0 }];
+        match (has_dest, has_src) {
             (true, true) => {
-                let hi = w.process_at_rank(self.rank as i32 + 1);
-                let lo = w.process_at_rank(self.rank as i32 - 1);
-                p2p::send_receive_into(down, &lo, &mut buf[..], &hi);
+                let d = w.process_at_rank(dest);
+                let s = w.process_at_rank(src);
+                p2p::send_receive_into(send, &d, &mut buf[..], &s);
             }
-            (true, false) => w.process_at_rank(self.rank as i32 - 1).send(down),
+            (true, false) => w.process_at_rank(dest).send(send),
             (false, true) => {
-                w.process_at_rank(self.rank as i32 + 1)
-                    .receive_into(&mut buf[..]);
+                w.process_at_rank(src).receive_into(&mut buf[..]);
             }
             (false, false) => {}
         }

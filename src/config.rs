@@ -690,14 +690,6 @@ impl Case {
                 format!("needs {d} booleans, got {}", self.domain.periodic.len()),
             ));
         }
-        if self.domain.periodic.iter().any(|p| *p) {
-            return Err(inv(
-                "domain.periodic",
-                "periodic axes are not supported by this version yet; close the domain with walls \
-                 or leave the face open"
-                    .into(),
-            ));
-        }
         let sp = self.particles.spacing;
         if !(sp > 0.0 && sp.is_finite()) {
             return Err(inv(
@@ -909,6 +901,64 @@ impl Case {
                 "output.progress_interval",
                 format!("must be >= 0 s, got {}", o.progress_interval),
             ));
+        }
+        self.validate_periodic()
+    }
+
+    /// True for each periodic axis.
+    pub fn periodic_axes(&self) -> Vec<bool> {
+        (0..self.dim)
+            .map(|k| self.domain.periodic.get(k).copied().unwrap_or(false))
+            .collect()
+    }
+
+    /// A periodic axis has no walls, a length that is a whole number of lattice periods
+    /// (so the lattice tiles across the boundary), and room for the halo on both sides.
+    fn validate_periodic(&self) -> Result<(), CaseError> {
+        let periodic = self.periodic_axes();
+        if !periodic.iter().any(|p| *p) {
+            return Ok(());
+        }
+        let lattice = self.lattice()?;
+        let faces = self.faces()?;
+        let dp = self.particles.spacing;
+        let names = axis_names(self.dim);
+        for k in (0..self.dim).filter(|&k| periodic[k]) {
+            let a = names[k];
+            if faces.iter().any(|f| f.axis == k) {
+                return Err(CaseError::Invalid {
+                    key: "domain.periodic".into(),
+                    msg: format!(
+                        "axis {a} is periodic, but walls.faces puts a wall on its face; remove \
+                         \"-{a}\"/\"+{a}\" from walls.faces or make the axis non-periodic"
+                    ),
+                });
+            }
+            let (lo, hi) = (self.domain.lo[k], self.domain.hi[k]);
+            let len = hi - lo;
+            let period = lattice.period(k) * dp;
+            let m = (len / period).round().max(1.0);
+            if (len - m * period).abs() > 1e-6 * period {
+                return Err(CaseError::Invalid {
+                    key: format!("domain.hi.{k}"),
+                    msg: format!(
+                        "the periodic length along {a} ({len} m) must be a whole number of \
+                         lattice periods ({period:.6e} m for the {} lattice at this spacing), \
+                         e.g. domain.hi.{k} = {:.9}",
+                        lattice.name(),
+                        lo + m * period
+                    ),
+                });
+            }
+            if len < 3.0 * self.support_radius() {
+                return Err(CaseError::Invalid {
+                    key: "domain.periodic".into(),
+                    msg: format!(
+                        "the periodic length along {a} ({len} m) must be at least 3 r_e ({} m)",
+                        3.0 * self.support_radius()
+                    ),
+                });
+            }
         }
         Ok(())
     }

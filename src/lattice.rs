@@ -74,6 +74,18 @@ impl Lattice {
         }
     }
 
+    /// The lattice repeats itself after this many d_p along `axis` (a periodic domain's
+    /// length must be a whole number of periods).
+    pub fn period(self, axis: usize) -> f64 {
+        let s = self.steps();
+        match (self, axis) {
+            (Lattice::Square | Lattice::Cubic, _) => 1.0,
+            (_, 0) => 1.0,
+            // Rows alternate in x (hex, HCP) and layers alternate A/B (HCP).
+            (_, k) => 2.0 * s[k],
+        }
+    }
+
     /// Position of site `idx` (in units of d_p, relative to the lattice origin). Index 0 on
     /// every axis sits half a step inside the origin, so a box from the origin is filled
     /// symmetrically.

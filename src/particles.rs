@@ -127,6 +127,17 @@ impl<const D: usize> Particles<D> {
         }
     }
 
+    /// Appends a copy of particle i (a periodic image; the caller shifts its position).
+    pub fn push_copy(&mut self, i: usize) {
+        self.pos.push(self.pos[i]);
+        self.vel.push(self.vel[i]);
+        self.pressure.push(self.pressure[i]);
+        self.fluid.push(self.fluid[i]);
+        self.kind.push(self.kind[i]);
+        self.id.push(self.id[i]);
+        self.partner.push(self.partner[i]);
+    }
+
     /// Keeps the owned particles where `keep(i)`, in order; ghosts must be dropped first.
     pub fn retain_owned(&mut self, keep: &[bool]) {
         fn apply<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {

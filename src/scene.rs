@@ -57,6 +57,7 @@ impl<const D: usize> Scene<D> {
         let wall_depth = 0.5 * dp + tol;
         let thickness = 0.5 * dp + re + tol;
         let walled = |axis: usize, high: bool| faces.contains(&Face { axis, high });
+        let periodic = case.periodic_axes();
         let mut ext_lo = lo.clone();
         let mut ext_hi = hi.clone();
         for f in &faces {
@@ -92,7 +93,13 @@ impl<const D: usize> Scene<D> {
                 } else {
                     (above, true)
                 };
-                if walled(k, high) && out >= -tol {
+                if periodic[k] {
+                    // Half-open [lo, hi): a site on the high face is the image of one on
+                    // the low face.
+                    if below > tol || s[k] >= hi[k] - tol {
+                        dropped = true;
+                    }
+                } else if walled(k, high) && out >= -tol {
                     behind = true;
                     depth = depth.max(out.max(0.0));
                 } else if out > tol {

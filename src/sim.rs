@@ -12,7 +12,7 @@ use crate::comm::{Comm, Reduce};
 use crate::config::{axis_names, Case, Face};
 use crate::decomp::{Slabs, DUMMY_LOAD};
 use crate::error::SimError;
-use crate::halo::{migrate, Halo};
+use crate::halo::{migrate, Halo, Periodic};
 use crate::lattice::{Lattice, LatticeConstants};
 use crate::neighbor::{build_list, CellGrid, NeighborList};
 use crate::output::{prepare_dir, Output, SnapshotData};
@@ -156,6 +156,7 @@ pub struct Simulation<const D: usize> {
     partner_local: Vec<u32>,
     slabs: Slabs,
     halo: Halo,
+    periodic: Periodic,
     /// Global particle count (fixed).
     total: u64,
     /// Halo depth of wall particles (deep enough for every dummy to see its partner) and
@@ -247,6 +248,12 @@ impl<const D: usize> Simulation<D> {
             .collect();
         particles.retain_owned(&keep);
         let n = particles.len();
+        let axes = case.periodic_axes();
+        let periodic = Periodic {
+            axes,
+            lo: case.domain.lo.clone(),
+            hi: case.domain.hi.clone(),
+        };
         let gv = case.gravity();
         let mut g = Vector::<D>::zeros();
         for k in 0..D {
@@ -266,6 +273,7 @@ impl<const D: usize> Simulation<D> {
             partner_local: Vec::new(),
             slabs,
             halo: Halo::default(),
+            periodic,
             total,
             depth_wall,
             depth,
@@ -317,13 +325,14 @@ impl<const D: usize> Simulation<D> {
     /// for owned + ghost particles. Collective.
     fn layout(&mut self, comm: &Comm) -> Result<(), SimError> {
         let (dw, d) = (self.depth_wall, self.depth);
-        self.halo.build(&mut self.p, &self.slabs, comm, |k| {
-            if k == Kind::Wall {
-                dw
-            } else {
-                d
-            }
-        });
+        self.halo
+            .build(&mut self.p, &self.slabs, &self.periodic, comm, |k| {
+                if k == Kind::Wall {
+                    dw
+                } else {
+                    d
+                }
+            });
         let n = self.p.len();
         self.ghost_sum += self.halo.ghosts() as u64;
         let fl = &self.case.fluids;
@@ -341,19 +350,29 @@ impl<const D: usize> Simulation<D> {
         self.surface.resize(n, false);
         self.phat.resize(n, 0.0);
         self.scratch.resize(n, Vector::<D>::zeros());
-        // Each owned dummy's partner, among the local (owned or ghost) walls.
-        let walls: std::collections::HashMap<u64, u32> = (0..n)
-            .filter(|&i| self.p.kind[i] == Kind::Wall)
-            .map(|i| (self.p.id[i], i as u32))
-            .collect();
+        // Each owned dummy's partner, among the local (owned or ghost) walls; of several
+        // copies (periodic images share the id), the nearest.
+        let mut walls: std::collections::HashMap<u64, Vec<u32>> = Default::default();
+        for i in (0..n).filter(|&i| self.p.kind[i] == Kind::Wall) {
+            walls.entry(self.p.id[i]).or_default().push(i as u32);
+        }
         self.partner_local.clear();
         for i in 0..self.p.n_owned {
             let w = self.p.partner[i];
+            let x = self.p.pos[i];
+            let pos = &self.p.pos;
             self.partner_local.push(if w == NO_PARTNER {
                 u32::MAX
             } else {
-                match walls.get(&w) {
-                    Some(&j) => j,
+                let nearest = walls.get(&w).and_then(|c| {
+                    c.iter().copied().min_by(|&a, &b| {
+                        let da = (pos[a as usize] - x).norm_squared();
+                        let db = (pos[b as usize] - x).norm_squared();
+                        da.total_cmp(&db)
+                    })
+                });
+                match nearest {
+                    Some(j) => j,
                     None => {
                         return Err(SimError::Internal(format!(
                             "the wall partner (id {w}) of dummy particle id {} is not in the halo of rank {}",
@@ -456,8 +475,10 @@ impl<const D: usize> Simulation<D> {
 
         // 0. The ghosts take the positions and velocities of the last correction.
         timers.time(Phase::Halo, || {
-            self.halo.forward_vectors(comm, n_owned, &mut self.p.pos);
-            self.halo.forward_vectors(comm, n_owned, &mut self.p.vel);
+            self.halo
+                .forward_vectors(comm, n_owned, &mut self.p.pos, true);
+            self.halo
+                .forward_vectors(comm, n_owned, &mut self.p.vel, false);
         });
 
         // 1. Predict: u* = u + dt (nu lap u + g), r* = r + dt u*.
@@ -493,6 +514,9 @@ impl<const D: usize> Simulation<D> {
         // 2. Domain check, then migration of the particles that left this rank's slab
         //    (after re-cutting the slabs when the load is out of balance).
         timers.time(Phase::Migration, || -> Result<(), SimError> {
+            for x in &mut self.p.pos[..n_owned] {
+                self.periodic.wrap(x);
+            }
             let r = self.check_domain();
             agree(comm, r)?;
             if comm.size() > 1
@@ -500,7 +524,8 @@ impl<const D: usize> Simulation<D> {
             {
                 self.rebalance(comm)?;
             }
-            migrate(&mut self.p, &self.slabs, comm, self.total)?;
+            let ring = self.periodic.ring(comm.size());
+            migrate(&mut self.p, &self.slabs, comm, self.total, ring)?;
             Ok(())
         })?;
         if self.step.is_multiple_of(REORDER_INTERVAL) {
@@ -543,8 +568,10 @@ impl<const D: usize> Simulation<D> {
                 }
             });
             timers.time(Phase::Halo, || {
-                self.halo.forward_vectors(comm, n_owned, &mut self.p.pos);
-                self.halo.forward_vectors(comm, n_owned, &mut self.p.vel);
+                self.halo
+                    .forward_vectors(comm, n_owned, &mut self.p.pos, true);
+                self.halo
+                    .forward_vectors(comm, n_owned, &mut self.p.vel, false);
             });
         }
 
@@ -577,15 +604,7 @@ impl<const D: usize> Simulation<D> {
                 });
         });
         timers.time(Phase::Halo, || {
-            let surface = &mut self.surface;
-            let (own, ghosts) = surface.split_at_mut(n_owned);
-            let own: &[bool] = own;
-            self.halo.forward_by(
-                comm,
-                n_owned,
-                |i| own[i] as u8,
-                |g, v: u8| ghosts[g - n_owned] = v != 0,
-            );
+            self.halo.forward_bool(comm, n_owned, &mut self.surface)
         });
 
         // 6. Pressure Poisson equation: assemble and solve.
@@ -649,6 +668,20 @@ impl<const D: usize> Simulation<D> {
                         },
                         |g, val| ghosts[g - n_owned] = val,
                     );
+                    // Periodic images: the value of their source (a row or a ghost).
+                    for (g, src) in halo.image_pairs(n_owned) {
+                        let val = if src >= n_owned {
+                            ghosts[src - n_owned]
+                        } else {
+                            let r = row_of[src];
+                            if r == u32::MAX {
+                                0.0
+                            } else {
+                                rows[r as usize]
+                            }
+                        };
+                        ghosts[g - n_owned] = val;
+                    }
                 },
             )
         });
@@ -775,6 +808,17 @@ impl<const D: usize> Simulation<D> {
             }
             let x = self.p.pos[i];
             for k in 0..D {
+                if self.periodic.axes[k] {
+                    if !x[k].is_finite() {
+                        return Err(SimError::NonFinite {
+                            field: "position",
+                            step: self.step + 1,
+                            time: self.time,
+                            id: self.p.id[i],
+                        });
+                    }
+                    continue;
+                }
                 for high in [false, true] {
                     let out = if high { x[k] - hi[k] } else { lo[k] - x[k] };
                     let walled = self.faces.contains(&Face { axis: k, high });

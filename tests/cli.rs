@@ -351,3 +351,60 @@ fn pnd_source_clamping_and_compressibility_run() {
     // Bottom pressure of a 0.2 m column is about 1960 Pa; the PND source must build it.
     assert!(pmax > 1000.0 && pmax < 10_000.0, "bottom pressure {pmax}");
 }
+
+#[test]
+fn falling_film_on_a_periodic_axis_follows_the_stokes_layer() {
+    // cases/channel_2d.toml: mean velocity g t (1 - c sqrt(nu t) / h), c = 4 / (3 sqrt(pi)).
+    let (ok, text, out) = run_with("channel_2d.toml", "channel", &[]);
+    assert!(ok, "{text}");
+    let snaps = snapshots(&out);
+    let last = snaps.last().expect("snapshot");
+    let d = last.dim;
+    let fluid: Vec<usize> = (0..last.kind.len())
+        .filter(|&i| last.kind[i] == 0)
+        .collect();
+    assert_eq!(fluid.len(), 12 * 40, "fluid particles lost or gained");
+    let (g, nu, h, t) = (9.81, 1.0e-4, 0.012, last.time);
+    let mean: f64 =
+        fluid.iter().map(|&i| last.velocity[i * d + 1]).sum::<f64>() / fluid.len() as f64;
+    let c = 4.0 / (3.0 * std::f64::consts::PI.sqrt());
+    let want = -g * t * (1.0 - c * (nu * t).sqrt() / h);
+    let err = (mean - want).abs() / want.abs();
+    eprintln!(
+        "falling film at t = {t}: mean v_y {mean:.5} m/s, Stokes layer {want:.5} m/s ({:.2}%)",
+        100.0 * err
+    );
+    assert!(err < 0.05, "mean velocity {mean} against {want}");
+    // Every particle is back inside [0, 0.04) along the periodic axis.
+    for &i in &fluid {
+        let y = last.position[i * d + 1];
+        assert!((0.0..0.04 + 1e-3).contains(&y), "y = {y}");
+    }
+}
+
+#[test]
+fn periodic_axes_are_checked() {
+    let case = root().join("cases/channel_2d.toml");
+    let (ok, text) = mpsflow(&[
+        "check",
+        case.to_str().unwrap(),
+        "--set",
+        "walls.faces=[\"-x\", \"-y\"]",
+    ]);
+    assert!(!ok);
+    assert!(
+        text.contains("axis y is periodic, but walls.faces puts a wall"),
+        "{text}"
+    );
+    let (ok, text) = mpsflow(&[
+        "check",
+        case.to_str().unwrap(),
+        "--set",
+        "domain.hi=[0.012, 0.0405]",
+    ]);
+    assert!(!ok);
+    assert!(
+        text.contains("whole number of lattice periods") && text.contains("domain.hi.1"),
+        "{text}"
+    );
+}

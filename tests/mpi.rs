@@ -26,11 +26,13 @@ fn last_stat(out: &Path, col: &str) -> f64 {
 
 /// Runs `case` for `steps` steps on 1 rank and on `np` ranks and compares them.
 fn compare(case: &str, name: &str, np: usize, steps: u64, dp: f64) {
-    let sets = [
-        &format!("time.max_steps={steps}")[..],
-        "time.end=100",
-        "output.interval=0",
-    ];
+    compare_with(case, name, np, steps, dp, &[]);
+}
+
+fn compare_with(case: &str, name: &str, np: usize, steps: u64, dp: f64, extra: &[&str]) {
+    let ms = format!("time.max_steps={steps}");
+    let mut sets = vec![&ms[..], "time.end=100", "output.interval=0"];
+    sets.extend_from_slice(extra);
     let a = out_dir(&format!("{name}_np1"));
     run_case_np(1, case, &a, &sets);
     let b = out_dir(&format!("{name}_np{np}"));
@@ -76,6 +78,27 @@ fn dam_break_3d_on_two_ranks_matches_one_rank() {
 #[test]
 fn dam_break_2d_on_four_ranks_matches_one_rank() {
     compare("dam_break_2d.toml", "equiv_db2_4", 4, 200, 0.004);
+}
+
+#[test]
+fn periodic_vertical_axis_on_two_and_four_ranks_matches_one_rank() {
+    // The falling film: the first and last rank are neighbours across the vertical ring.
+    compare("channel_2d.toml", "equiv_channel", 2, 100, 0.001);
+    compare("channel_2d.toml", "equiv_channel_4", 4, 100, 0.001);
+}
+
+#[test]
+fn periodic_horizontal_axis_on_two_ranks_matches_one_rank() {
+    // The 2D dam break with the side walls replaced by a periodic x axis (0.584 m is 146
+    // spacings): the column collapses both ways and the fronts meet across the boundary.
+    compare_with(
+        "dam_break_2d.toml",
+        "equiv_periodic_x",
+        2,
+        200,
+        0.004,
+        &["domain.periodic=[true, false]", "walls.faces=[\"-y\"]"],
+    );
 }
 
 #[test]
