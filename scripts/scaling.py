@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Runs the scaling series for scripts/scaling and writes CSV and a PNG plot.
 
-Each run is `mpirun -np R mpsflow run cases/dam_break_3d.toml --threads T` for a fixed
+Each run is `mpirun -np R mpsflow run CASE --threads T` (strong and hybrid: the 3D dam
+break; weak: a 3D hydrostatic column 0.2 m tall per rank) for a fixed
 number of steps with no intermediate snapshots; the figures come from its summary.toml.
 Wall time per step excludes start-up (scene generation) but includes output of the first
 and last snapshots.
@@ -15,20 +16,29 @@ import sys
 import tomllib
 
 CASE = "cases/dam_break_3d.toml"
+WEAK_CASE = "cases/hydrostatic_3d.toml"
 
 
-def run(out, ranks, threads, dp, steps):
+def run(out, ranks, threads, dp, steps, case=CASE, sets=()):
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     cmd = []
     if ranks > 1:
         cmd = ["mpirun", "--oversubscribe", "--bind-to", "none", "-np", str(ranks)]
-    cmd += ["./target/release/mpsflow", "run", CASE, "--out", out, "--force", "--quiet",
+    cmd += ["./target/release/mpsflow", "run", case, "--out", out, "--force", "--quiet",
             "--threads", str(threads), "--set", f"particles.spacing={dp}",
             "--set", f"time.max_steps={steps}", "--set", "time.end=100",
             "--set", "output.interval=0"]
+    for s in sets:
+        cmd += ["--set", s]
     subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
     with open(os.path.join(out, "summary.toml"), "rb") as f:
         return tomllib.load(f)
+
+
+def weak_sets(ranks):
+    """The 3D hydrostatic column, 0.2 m of water per rank: the same slab on every rank."""
+    h = 0.2 * ranks
+    return (f"domain.hi=[0.1, 0.1, {h + 0.05}]", f"region.0.hi=[0.1, 0.1, {h}]")
 
 
 def point(args, series, ranks, threads, dp):
@@ -36,13 +46,17 @@ def point(args, series, ranks, threads, dp):
     rows = []
     for r in range(args.repeats):
         out = os.path.join(args.out, f"{series}_r{ranks}_t{threads}_{r}")
-        s = run(out, ranks, threads, dp, args.steps)
+        if series == "weak":
+            s = run(out, ranks, threads, dp, args.steps, WEAK_CASE, weak_sets(ranks))
+        else:
+            s = run(out, ranks, threads, dp, args.steps)
         step_s = s["us_per_particle_step"]["total"] * 1e-6 * s["particles"]
         pr = s.get("per_rank", [])
         rows.append({
             "wall_per_step": step_s,
             "particles": s["particles"],
             "cg": s["cg_mean_iterations"],
+            "wall_per_iteration": step_s / max(s["cg_mean_iterations"], 1.0),
             "halo": max((p["halo_seconds"] for p in pr), default=0.0) / max(s["steps"], 1),
             "migration": max((p["migration_seconds"] for p in pr), default=0.0) / max(s["steps"], 1),
             "reduction": max((p["reduction_seconds"] for p in pr), default=0.0) / max(s["steps"], 1),
@@ -76,7 +90,7 @@ def main():
     for r in a.ranks:
         rows.append(point(a, "strong", r, 1, a.dp))
     for r in a.ranks:
-        rows.append(point(a, "weak", r, 1, a.weak_dp * r ** (-1.0 / 3.0)))
+        rows.append(point(a, "weak", r, 1, a.weak_dp))
     # Hybrid: the same strong-scaling case as ranks x threads on all cores.
     cores = os.cpu_count() or 1
     for r in a.ranks:
@@ -89,13 +103,15 @@ def main():
         if base is None:
             x["efficiency"] = float("nan")
         elif x["series"] == "weak":
-            # Work grows with the ranks: efficiency = T1 N_R / (N_1 T_R) per particle.
-            n1 = next(y["particles"] for y in rows if y["series"] == "weak" and y["ranks"] == 1)
-            x["efficiency"] = base * x["particles"] / (n1 * x["wall_per_step"])
+            # The same slab per rank: efficiency T1 / T_R; the taller column needs more CG
+            # iterations, so also per CG iteration.
+            w1 = next(y for y in rows if y["series"] == "weak" and y["ranks"] == 1)
+            x["efficiency"] = base / x["wall_per_step"]
+            x["efficiency_per_iteration"] = w1["wall_per_iteration"] / x["wall_per_iteration"]
         else:
             x["efficiency"] = base / (x["ranks"] * x["threads"] * x["wall_per_step"])
     keys = ["series", "ranks", "threads", "oversubscribed", "dp", "particles", "wall_per_step",
-            "efficiency", "cg", "halo", "migration", "reduction", "bytes", "ghosts", "imbalance"]
+            "efficiency", "efficiency_per_iteration", "cg", "halo", "migration", "reduction", "bytes", "ghosts", "imbalance"]
     path = os.path.join(a.out, "scaling.csv")
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
@@ -103,10 +119,12 @@ def main():
         for x in rows:
             w.writerow(x)
     print(f"\n{'series':>6} {'ranks':>5} {'thr':>3} {'particles':>9} {'ms/step':>8} {'eff':>5} "
+          f"{'CG it':>5} {'eff/it':>6} "
           f"{'halo ms':>7} {'red. ms':>7} {'kB/step':>8} {'imbal':>5}")
     for x in rows:
         print(f"{x['series']:>6} {x['ranks']:>5} {x['threads']:>3} {x['particles']:>9} "
-              f"{x['wall_per_step']*1e3:>8.1f} {x['efficiency']:>5.2f} {x['halo']*1e3:>7.2f} "
+              f"{x['wall_per_step']*1e3:>8.1f} {x['efficiency']:>5.2f} {x['cg']:>5.0f} "
+              f"{x.get('efficiency_per_iteration', float('nan')):>6.2f} {x['halo']*1e3:>7.2f} "
               f"{x['reduction']*1e3:>7.2f} {x['bytes']/1e3:>8.0f} {x['imbalance']:>5.2f}"
               + ("  oversubscribed" if x["oversubscribed"] else ""))
     print(f"wrote {path}")
@@ -133,7 +151,8 @@ def main():
     ax[1].set_ylabel("parallel efficiency")
     ax[1].axhline(0.85, color="red", lw=0.8, ls="--")
     ax[1].set_ylim(0, 1.2)
-    fig.suptitle(f"3D dam break, one thread per rank (dotted: {cores} cores)")
+    fig.suptitle(f"strong: 3D dam break; weak: 3D column 0.2 m per rank; one thread per rank "
+                 f"(dotted: {cores} cores)", fontsize=9)
     fig.tight_layout()
     png = os.path.join(a.out, "scaling.png")
     fig.savefig(png, dpi=110)
