@@ -8,7 +8,8 @@ use rayon::prelude::*;
 
 use super::ppe::CsrMatrix;
 use super::precond::Preconditioner;
-use super::{exact_sums, SUM_CHUNK as CH};
+use super::fixed::{self, Acc, Bound};
+use super::SUM_CHUNK as CH;
 use crate::comm::Reduce;
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -34,14 +35,20 @@ pub struct CgWork {
     inv_d: Vec<f64>,
 }
 
+/// Headroom bits of a predicted scale: the terms may grow 16-fold from one iteration to the
+/// next before the fused sum must be redone.
+const HEADROOM: i32 = 4;
+
 /// Solves A x = b to the relative residual `tol`.
 ///
 /// The matrix has `a.nrows()` rows (this rank's unknowns) and may reference ghost columns
 /// past them (unknowns owned by the neighbouring ranks). `x` holds the initial guess for
 /// the rows and the ghosts; `refresh(v)` fills the ghost part `v[nrows..]` of a vector from
 /// its owners before every matrix-vector product. Dot products are reproducible sums
-/// (`exact_sums`, `n_bound` at least the global number of rows): the iterates are
-/// bit-identical on any number of ranks and threads.
+/// (`fixed`, `n_bound` at least the global number of rows): the iterates are bit-identical
+/// on any number of ranks and threads. Each dot product is fused into the loop that makes
+/// its terms, at a scale predicted from the previous iteration's bound; when the global
+/// bound shows the prediction unfit, the sum is redone in a second pass at the right scale.
 #[allow(clippy::too_many_arguments)]
 pub fn solve<R: Reduce>(
     a: &CsrMatrix,
@@ -57,6 +64,7 @@ pub fn solve<R: Reduce>(
 ) -> CgStats {
     let n = a.nrows();
     let n_ext = x.len();
+    let bits = fixed::bits_for(n_bound);
     let mut st = CgStats::default();
     ws.r.resize(n, 0.0);
     ws.p.resize(n_ext, 0.0);
@@ -69,32 +77,30 @@ pub fn solve<R: Reduce>(
     }
     let CgWork { r, p, q, inv_d } = ws;
     let inv_d: &[f64] = inv_d;
-    let max3 = |a: [f64; 3], b: [f64; 3]| [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])];
 
-    // r = b - A x, p = M^-1 r; then |b|^2, |r|^2, r.z.
+    // r = b - A x, p = M^-1 r; then |b|^2, |r|^2, r.z (two passes: no prediction yet).
     let xs: &[f64] = x;
     let m = r
         .par_chunks_mut(CH)
         .zip(p.par_chunks_mut(CH))
         .enumerate()
         .map(|(c, (rc, pc))| {
-            let mut m = [0.0f64; 3];
+            let mut m = [Bound::default(); 3];
             for k in 0..rc.len() {
                 let i = c * CH + k;
                 let ri = b[i] - a.row_times(i, xs);
                 rc[k] = ri;
                 pc[k] = inv_d[i] * ri;
-                m = max3(
-                    m,
-                    [(b[i] * b[i]).abs(), (ri * ri).abs(), (ri * pc[k]).abs()],
-                );
+                m[0].add(b[i] * b[i]);
+                m[1].add(ri * ri);
+                m[2].add(ri * pc[k]);
             }
-            m
+            m.map(Bound::get)
         })
-        .reduce(|| [0.0; 3], max3);
+        .reduce(|| [0.0; 3], fixed::max);
     let m = comm.max_n(m);
     let (rs, ps): (&[f64], &[f64]) = (r, p);
-    let [bb, rr0, rz0] = exact_sums(n, n_bound, m, comm, |i| {
+    let [bb, rr0, rz0] = fixed::exact_sums(n, n_bound, m, comm, |i| {
         [b[i] * b[i], rs[i] * rs[i], rs[i] * ps[i]]
     });
     if bb == 0.0 {
@@ -109,6 +115,9 @@ pub fn solve<R: Reduce>(
         return st;
     }
     let mut rz = rz0;
+    // Predicted scales of p.q and of (r.r, r.z).
+    let mut s_pq = 0.0;
+    let mut s_r = [m[1], m[2]].map(|v| fixed::scale_for(v, bits, HEADROOM));
     let bytes = a.matvec_bytes() as f64;
     for it in 1..=max_iter {
         // q = A p, p.q
@@ -117,49 +126,71 @@ pub fn solve<R: Reduce>(
         st.refresh_seconds += t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
         let ps: &[f64] = p;
-        let mq = q
+        let (mq, acc) = q
             .par_chunks_mut(CH)
             .enumerate()
             .map(|(c, qc)| {
-                let mut m = 0.0f64;
+                let mut m = Bound::default();
+                let mut acc = Acc::default();
                 for (k, qk) in qc.iter_mut().enumerate() {
                     let i = c * CH + k;
                     *qk = a.row_times(i, ps);
-                    m = m.max((ps[i] * *qk).abs());
+                    let t = ps[i] * *qk;
+                    m.add(t);
+                    acc.add(t * s_pq);
                 }
-                m
+                (m.get(), acc.value())
             })
-            .reduce(|| 0.0, f64::max);
+            .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1));
         st.matvec_seconds += t0.elapsed().as_secs_f64();
         st.matvec_bytes += bytes;
         let mq = comm.max_n([mq]);
         let qs: &[f64] = q;
-        let [pq] = exact_sums(n, n_bound, mq, comm, |i| [ps[i] * qs[i]]);
+        let [pq] = if fixed::scale_fits(s_pq, mq[0], bits) {
+            fixed::reduce([acc], [s_pq], mq, comm)
+        } else {
+            fixed::exact_sums(n, n_bound, mq, comm, |i| [ps[i] * qs[i]])
+        };
+        s_pq = fixed::scale_for(mq[0], bits, HEADROOM);
         let alpha = rz / pq;
         // x += alpha p, r -= alpha q; then |r|^2 and r.z
-        let m = x[..n]
+        let (m, acc) = x[..n]
             .par_chunks_mut(CH)
             .zip(r.par_chunks_mut(CH))
             .enumerate()
             .map(|(c, (xc, rc))| {
-                let mut m = [0.0f64; 2];
+                let mut m = [Bound::default(); 2];
+                let mut acc = [Acc::default(); 2];
                 for k in 0..xc.len() {
                     let i = c * CH + k;
                     xc[k] += alpha * ps[i];
                     let ri = rc[k] - alpha * qs[i];
                     rc[k] = ri;
-                    m[0] = m[0].max(ri * ri);
-                    m[1] = m[1].max((ri * ri * inv_d[i]).abs());
+                    let r2 = ri * ri;
+                    let t = [r2, r2 * inv_d[i]];
+                    m[0].add(t[0]);
+                    m[1].add(t[1]);
+                    acc[0].add(t[0] * s_r[0]);
+                    acc[1].add(t[1] * s_r[1]);
                 }
-                m
+                (m.map(Bound::get), acc.map(Acc::value))
             })
-            .reduce(|| [0.0; 2], |a, b| [a[0].max(b[0]), a[1].max(b[1])]);
+            .reduce(
+                || ([0.0; 2], [0; 2]),
+                |a, b| (fixed::max(a.0, b.0), fixed::add(a.1, b.1)),
+            );
         let m = comm.max_n(m);
         let rs: &[f64] = r;
-        let [rr, rz_new] = exact_sums(n, n_bound, m, comm, |i| {
-            let r2 = rs[i] * rs[i];
-            [r2, r2 * inv_d[i]]
-        });
+        let [rr, rz_new] =
+            if fixed::scale_fits(s_r[0], m[0], bits) && fixed::scale_fits(s_r[1], m[1], bits) {
+                fixed::reduce(acc, s_r, m, comm)
+            } else {
+                fixed::exact_sums(n, n_bound, m, comm, |i| {
+                    let r2 = rs[i] * rs[i];
+                    [r2, r2 * inv_d[i]]
+                })
+            };
+        s_r = m.map(|v| fixed::scale_for(v, bits, HEADROOM));
         st.iterations = it;
         st.residual = rr.sqrt() / bnorm;
         if st.residual < tol {

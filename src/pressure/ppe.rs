@@ -34,15 +34,25 @@ impl CsrMatrix {
         self.vals.len() * (8 + 4) + self.diag.len() * (8 + 8 + 8 + 8)
     }
 
-    /// Row i of y = A x.
+    /// Row i of y = A x. Four partial sums (entries k mod 4) break the chain of dependent
+    /// additions that would otherwise bound the product by the adder's latency; the entries
+    /// are in the canonical neighbour order, so the result is the same on any number of ranks.
     #[inline(always)]
     pub fn row_times(&self, i: usize, x: &[f64]) -> f64 {
-        let mut s = self.diag[i] * x[i];
         let (a, b) = (self.row_ptr[i], self.row_ptr[i + 1]);
-        for (v, &c) in self.vals[a..b].iter().zip(&self.cols[a..b]) {
-            s += v * x[c as usize];
+        let (vals, cols) = (&self.vals[a..b], &self.cols[a..b]);
+        let mut s = [0.0f64; 4];
+        let mut vc = vals.chunks_exact(4).zip(cols.chunks_exact(4));
+        for (v, c) in &mut vc {
+            for k in 0..4 {
+                s[k] += v[k] * x[c[k] as usize];
+            }
         }
-        s
+        let tail = vals.len() - vals.len() % 4;
+        for (k, (v, &c)) in vals[tail..].iter().zip(&cols[tail..]).enumerate() {
+            s[k] += v * x[c as usize];
+        }
+        self.diag[i] * x[i] + ((s[0] + s[1]) + (s[2] + s[3]))
     }
 }
 
