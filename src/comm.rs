@@ -48,8 +48,9 @@ impl Comm {
     /// Initialises MPI (once per process) and installs a panic hook that aborts the whole
     /// job, so a panic on one rank never leaves the others waiting in a collective.
     pub fn init() -> Comm {
-        match mpi::initialize() {
-            Some(universe) => {
+        // Funneled: the process has rayon threads, but only this thread calls MPI.
+        match mpi::initialize_with_threading(mpi::Threading::Funneled) {
+            Some((universe, _)) => {
                 let world = universe.world();
                 let rank = world.rank() as usize;
                 let size = world.size() as usize;

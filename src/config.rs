@@ -189,6 +189,9 @@ pub struct PressureCfg {
     /// Set negative pressures to zero after the solve (single-phase free-surface practice).
     #[serde(default)]
     pub clamp_negative: bool,
+    /// CG dot products as exact fixed-point sums: the same bits on any number of ranks.
+    #[serde(default = "default_true")]
+    pub reproducible: bool,
 }
 
 fn default_gamma() -> f64 {
@@ -229,6 +232,7 @@ impl Default for PressureCfg {
             gradient: default_gradient(),
             source: default_source(),
             clamp_negative: false,
+            reproducible: true,
             gradient_correction: true,
         }
     }

@@ -377,10 +377,10 @@ pub fn migrate<const D: usize>(
             return Ok(m);
         }
         if m.rounds > comm.size() {
-            return Err(SimError::ParticleCount {
-                expected: expected_total,
-                found: total as u64,
-            });
+            return Err(SimError::Internal(format!(
+                "{misplaced} particles still outside their slab after {} migration rounds",
+                m.rounds
+            )));
         }
     }
 }

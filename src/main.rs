@@ -179,7 +179,15 @@ fn main() {
 
 fn real_main(comm: &Comm, args: &Args) -> Result<()> {
     let case = Case::load(&args.case, &args.sets)
-        .with_context(|| format!("in case {}", args.case.display()))?;
+        .with_context(|| format!("in case {}", args.case.display()));
+    // Every rank reads the case: a failure on one (a file another node cannot see) must
+    // stop all of them.
+    let failure = comm.first_failure(case.as_ref().err().map(|e| format!("{e:#}")));
+    let case = match (case, failure) {
+        (Err(e), _) => return Err(e),
+        (Ok(_), Some((rank, msg))) => bail!("on rank {rank}: {msg}"),
+        (Ok(c), None) => c,
+    };
     match case.dim {
         2 => run_dim::<2>(case, args, comm),
         _ => run_dim::<3>(case, args, comm),

@@ -131,9 +131,19 @@ impl Output {
         let fin = self.dir.join("snapshots").join(&name);
         let tmp = self.dir.join("snapshots").join(format!("{name}.tmp"));
         let result = write_h5(comm, &tmp, step, time, s);
-        // Every rank has closed the file before it is renamed.
+        // Every rank has closed the file, and every rank's rows are in, before it is renamed;
+        // otherwise all ranks report the first failure and the temporary file stays.
         comm.barrier();
-        result?;
+        if let Some((rank, msg)) = comm.first_failure(result.err().map(|e| e.to_string())) {
+            return Err(OutputError::Hdf5 {
+                path: tmp.display().to_string(),
+                msg: if comm.size() > 1 {
+                    format!("on rank {rank}: {msg}")
+                } else {
+                    msg
+                },
+            });
+        }
         if self.root {
             fs::rename(&tmp, &fin).map_err(io_err(&fin))?;
             self.bytes_written += fs::metadata(&fin).map(|m| m.len()).unwrap_or(0);
@@ -232,6 +242,8 @@ impl Output {
 }
 
 /// Creates the snapshot file (collectively on several ranks) and writes this rank's rows.
+/// The collective calls (file, datasets, attributes, close) are made in the same order on
+/// every rank; a failure of this rank's own writes is kept until they are done.
 fn write_h5(
     comm: &Comm,
     path: &Path,
@@ -255,14 +267,15 @@ fn write_h5(
     let rows = lo..lo + n;
     let pos = ndarray::ArrayView2::from_shape((n, d), &s.position).map_err(shape_err)?;
     let vel = ndarray::ArrayView2::from_shape((n, d), &s.velocity).map_err(shape_err)?;
+    let mut own: hdf5::Result<()> = Ok(());
     for (name, v) in [("position", pos), ("velocity", vel)] {
         let ds = f
             .new_dataset::<f64>()
             .shape((total, d))
             .create(name)
             .map_err(&e)?;
-        if n > 0 {
-            ds.write_slice(v, (rows.clone(), ..)).map_err(&e)?;
+        if n > 0 && own.is_ok() {
+            own = ds.write_slice(v, (rows.clone(), ..));
         }
     }
     fn column<T: hdf5::H5Type>(
@@ -271,17 +284,18 @@ fn write_h5(
         total: usize,
         rows: std::ops::Range<usize>,
         v: &[T],
+        own: &mut hdf5::Result<()>,
     ) -> hdf5::Result<()> {
         let ds = f.new_dataset::<T>().shape(total).create(name)?;
-        if !v.is_empty() {
-            ds.write_slice(v, rows)?;
+        if !v.is_empty() && own.is_ok() {
+            *own = ds.write_slice(v, rows);
         }
         Ok(())
     }
-    column(&f, "pressure", total, rows.clone(), &s.pressure).map_err(&e)?;
-    column(&f, "fluid", total, rows.clone(), &s.fluid).map_err(&e)?;
-    column(&f, "kind", total, rows.clone(), &s.kind).map_err(&e)?;
-    column(&f, "id", total, rows, &s.id).map_err(&e)?;
+    column(&f, "pressure", total, rows.clone(), &s.pressure, &mut own).map_err(&e)?;
+    column(&f, "fluid", total, rows.clone(), &s.fluid, &mut own).map_err(&e)?;
+    column(&f, "kind", total, rows.clone(), &s.kind, &mut own).map_err(&e)?;
+    column(&f, "id", total, rows, &s.id, &mut own).map_err(&e)?;
     f.new_attr::<f64>()
         .create("time")
         .and_then(|a| a.write_scalar(&time))
@@ -292,5 +306,5 @@ fn write_h5(
         .map_err(&e)?;
     // Every dataset and attribute handle is dropped by now, as a parallel close requires.
     f.close().map_err(&e)?;
-    Ok(())
+    own.map_err(&e)
 }

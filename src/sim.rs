@@ -652,6 +652,7 @@ impl<const D: usize> Simulation<D> {
                 comm,
                 &mut self.cg_ws,
                 self.total,
+                self.case.pressure.reproducible,
                 |v: &mut [f64]| {
                     let (rows, ghosts) = v.split_at_mut(nrows);
                     let rows: &[f64] = rows;
@@ -791,9 +792,18 @@ impl<const D: usize> Simulation<D> {
         let n = self.p.n_owned;
         let zs: Vec<f64> = self.p.pos[..n].iter().map(|x| x[D - 1]).collect();
         let kind = &self.p.kind;
-        self.slabs = Slabs::balanced(comm, &zs, |i| load_of(kind[i]), self.depth_wall)?;
-        self.rebalances += 1;
-        Ok(())
+        // Cuts that would make a slab thinner than the halo (the load piled into a few
+        // slabs) are not taken: the old ones stay, and the imbalance with them. The outcome
+        // is the same on every rank (it comes from the global histogram).
+        match Slabs::balanced(comm, &zs, |i| load_of(kind[i]), self.depth_wall) {
+            Ok(slabs) => {
+                self.slabs = slabs;
+                self.rebalances += 1;
+                Ok(())
+            }
+            Err(SimError::SlabTooThin { .. }) => Ok(()),
+            Err(e) => Err(e),
+        }
     }
 
     /// Fluid particles may not leave through an open face nor pass behind the wall layers.
@@ -884,8 +894,10 @@ impl<const D: usize> Simulation<D> {
     }
 
     /// One row of stats.csv; fails on non-finite velocity or pressure.
+    /// Collective: every rank makes the same reductions, the error comes after them.
     pub fn stats_row(&self, comm: &Comm) -> Result<Vec<String>, SimError> {
         let p = &self.p;
+        let mut bad: Option<SimError> = None;
         let mut umax: f64 = 0.0;
         let mut ke = 0.0;
         let mut nf = 0u64;
@@ -897,21 +909,21 @@ impl<const D: usize> Simulation<D> {
                 continue;
             }
             let u = p.vel[i];
-            if !u.iter().all(|x| x.is_finite()) {
-                return Err(SimError::NonFinite {
-                    field: "velocity",
+            let field = if !u.iter().all(|x| x.is_finite()) {
+                Some("velocity")
+            } else if !p.pressure[i].is_finite() {
+                Some("pressure")
+            } else {
+                None
+            };
+            if let Some(field) = field {
+                bad.get_or_insert(SimError::NonFinite {
+                    field,
                     step: self.step,
                     time: self.time,
                     id: p.id[i],
                 });
-            }
-            if !p.pressure[i].is_finite() {
-                return Err(SimError::NonFinite {
-                    field: "pressure",
-                    step: self.step,
-                    time: self.time,
-                    id: p.id[i],
-                });
+                continue;
             }
             let u2 = u.norm_squared();
             umax = umax.max(u2);
@@ -957,7 +969,10 @@ impl<const D: usize> Simulation<D> {
         for h in hi {
             row.push(format!("{h:.9e}"));
         }
-        Ok(row)
+        match bad {
+            Some(e) => Err(e),
+            None => Ok(row),
+        }
     }
 
     /// This rank's block of the snapshot: particles are sent to rank floor(id ranks / N), so
@@ -983,12 +998,14 @@ impl<const D: usize> Simulation<D> {
         block.unpack_all(&recv);
         let mut order: Vec<usize> = (0..block.len()).collect();
         order.sort_unstable_by_key(|&i| block.id[i]);
-        let rank = comm.rank() as u64;
-        // The first id with dest(id) = rank: ceil(rank N / ranks).
-        let offset = (rank as u128 * n_total as u128).div_ceil(size as u128) as usize;
+        // Rank r's block starts after the particles of the ranks below: ceil(r N / ranks)
+        // when every id is present once, and still a consistent layout if not (a
+        // diagnostic snapshot after a failed count check).
+        let offset = comm.exclusive_prefix_u64(block.len() as u64) as usize;
+        let total = comm.sum_u64(block.len() as u64) as usize;
         let mut s = SnapshotData {
             dim: D,
-            total: n_total as usize,
+            total,
             offset,
             position: Vec::with_capacity(order.len() * D),
             velocity: Vec::with_capacity(order.len() * D),
@@ -1091,8 +1108,15 @@ impl<const D: usize> Simulation<D> {
                     });
                 }
                 self.advance_timed(dt, comm, timers)?;
-                let row = timers.time(Phase::Stats, || agree(comm, self.stats_row(comm)))?;
-                // A failed stats write on rank 0 stops every rank at the next check.
+                // A failed stats write on rank 0 (pending) stops every rank here, a step later.
+                let row = timers.time(Phase::Stats, || {
+                    let r = self.stats_row(comm);
+                    let r = match self.pending.take() {
+                        Some(e) => Err(e),
+                        None => r,
+                    };
+                    agree(comm, r)
+                })?;
                 if let Err(e) = timers.time(Phase::Output, || out.stats_row(&header, &row)) {
                     self.pending = Some(e.into());
                 }

@@ -408,3 +408,28 @@ fn periodic_axes_are_checked() {
         "{text}"
     );
 }
+
+#[test]
+fn fast_sums_run_and_stay_close_to_reproducible_ones() {
+    let (ok, text, out) = run_with(
+        "dam_break_2d.toml",
+        "fast_sums",
+        &[
+            "pressure.reproducible=false",
+            "time.max_steps=40",
+            "time.end=1",
+        ],
+    );
+    assert!(ok, "{text}");
+    let (ok, text, exact) = run_with(
+        "dam_break_2d.toml",
+        "exact_sums",
+        &["time.max_steps=40", "time.end=1"],
+    );
+    assert!(ok, "{text}");
+    let a = read_stats(&out);
+    let b = read_stats(&exact);
+    let (ka, kb) = (a["kinetic_energy"][40], b["kinetic_energy"][40]);
+    // Different rounding of the dot products only: the same flow to solver tolerance.
+    assert!((ka - kb).abs() <= 1e-6 * kb, "{ka} vs {kb}");
+}

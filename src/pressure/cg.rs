@@ -6,9 +6,9 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::fixed::{self, Acc, Bound};
 use super::ppe::CsrMatrix;
 use super::precond::Preconditioner;
-use super::fixed::{self, Acc, Bound};
 use super::SUM_CHUNK as CH;
 use crate::comm::Reduce;
 
@@ -49,6 +49,9 @@ const HEADROOM: i32 = 4;
 /// on any number of ranks and threads. Each dot product is fused into the loop that makes
 /// its terms, at a scale predicted from the previous iteration's bound; when the global
 /// bound shows the prediction unfit, the sum is redone in a second pass at the right scale.
+/// With `reproducible` false, dot products are f64 sums of chunk partials in chunk order
+/// instead (bit-identical for a given number of ranks, not across rank counts), which saves
+/// the fixed-point conversions and two reductions per iteration.
 #[allow(clippy::too_many_arguments)]
 pub fn solve<R: Reduce>(
     a: &CsrMatrix,
@@ -60,6 +63,7 @@ pub fn solve<R: Reduce>(
     comm: &R,
     ws: &mut CgWork,
     n_bound: u64,
+    reproducible: bool,
     mut refresh: impl FnMut(&mut [f64]),
 ) -> CgStats {
     let n = a.nrows();
@@ -80,29 +84,42 @@ pub fn solve<R: Reduce>(
 
     // r = b - A x, p = M^-1 r; then |b|^2, |r|^2, r.z (two passes: no prediction yet).
     let xs: &[f64] = x;
-    let m = r
+    let parts = r
         .par_chunks_mut(CH)
         .zip(p.par_chunks_mut(CH))
         .enumerate()
         .map(|(c, (rc, pc))| {
             let mut m = [Bound::default(); 3];
+            let mut f = [0.0f64; 3];
             for k in 0..rc.len() {
                 let i = c * CH + k;
                 let ri = b[i] - a.row_times(i, xs);
                 rc[k] = ri;
                 pc[k] = inv_d[i] * ri;
-                m[0].add(b[i] * b[i]);
-                m[1].add(ri * ri);
-                m[2].add(ri * pc[k]);
+                let t = [b[i] * b[i], ri * ri, ri * pc[k]];
+                for j in 0..3 {
+                    m[j].add(t[j]);
+                    f[j] += t[j];
+                }
             }
-            m.map(Bound::get)
+            (m.map(Bound::get), f)
         })
-        .reduce(|| [0.0; 3], fixed::max);
-    let m = comm.max_n(m);
-    let (rs, ps): (&[f64], &[f64]) = (r, p);
-    let [bb, rr0, rz0] = fixed::exact_sums(n, n_bound, m, comm, |i| {
-        [b[i] * b[i], rs[i] * rs[i], rs[i] * ps[i]]
-    });
+        .collect::<Vec<_>>();
+    let m = parts.iter().fold([0.0; 3], |a, b| fixed::max(a, b.0));
+    // The global bounds (they also seed the predicted scales below, which must be the same
+    // on every rank).
+    let m = if reproducible { comm.max_n(m) } else { m };
+    let [bb, rr0, rz0] = if reproducible {
+        let (rs, ps): (&[f64], &[f64]) = (r, p);
+        fixed::exact_sums(n, n_bound, m, comm, |i| {
+            [b[i] * b[i], rs[i] * rs[i], rs[i] * ps[i]]
+        })
+    } else {
+        // Chunk partials in chunk order: the same for any number of threads.
+        comm.sum_n(parts.iter().fold([0.0; 3], |a, b| {
+            [a[0] + b.1[0], a[1] + b.1[1], a[2] + b.1[2]]
+        }))
+    };
     if bb == 0.0 {
         x[..n].iter_mut().for_each(|v| *v = 0.0);
         st.converged = true;
@@ -126,41 +143,55 @@ pub fn solve<R: Reduce>(
         st.refresh_seconds += t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
         let ps: &[f64] = p;
-        let (mq, acc) = q
+        let mq = q
             .par_chunks_mut(CH)
             .enumerate()
             .map(|(c, qc)| {
                 let mut m = Bound::default();
                 let mut acc = Acc::default();
+                let mut f = 0.0;
                 for (k, qk) in qc.iter_mut().enumerate() {
                     let i = c * CH + k;
                     *qk = a.row_times(i, ps);
                     let t = ps[i] * *qk;
-                    m.add(t);
-                    acc.add(t * s_pq);
+                    if reproducible {
+                        m.add(t);
+                        acc.add(t * s_pq);
+                    } else {
+                        f += t;
+                    }
                 }
-                (m.get(), acc.value())
+                (m.get(), acc.value(), f)
             })
-            .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1));
+            .collect::<Vec<_>>();
         st.matvec_seconds += t0.elapsed().as_secs_f64();
         st.matvec_bytes += bytes;
-        let mq = comm.max_n([mq]);
         let qs: &[f64] = q;
-        let [pq] = if fixed::scale_fits(s_pq, mq[0], bits) {
-            fixed::reduce([acc], [s_pq], mq, comm)
+        let pq = if reproducible {
+            let (mq, acc) = mq
+                .iter()
+                .fold((0.0f64, 0i128), |a, b| (a.0.max(b.0), a.1 + b.1));
+            let mq = comm.max_n([mq]);
+            let [pq] = if fixed::scale_fits(s_pq, mq[0], bits) {
+                fixed::reduce([acc], [s_pq], mq, comm)
+            } else {
+                fixed::exact_sums(n, n_bound, mq, comm, |i| [ps[i] * qs[i]])
+            };
+            s_pq = fixed::scale_for(mq[0], bits, HEADROOM);
+            pq
         } else {
-            fixed::exact_sums(n, n_bound, mq, comm, |i| [ps[i] * qs[i]])
+            comm.sum(mq.iter().map(|p| p.2).sum())
         };
-        s_pq = fixed::scale_for(mq[0], bits, HEADROOM);
         let alpha = rz / pq;
         // x += alpha p, r -= alpha q; then |r|^2 and r.z
-        let (m, acc) = x[..n]
+        let parts = x[..n]
             .par_chunks_mut(CH)
             .zip(r.par_chunks_mut(CH))
             .enumerate()
             .map(|(c, (xc, rc))| {
                 let mut m = [Bound::default(); 2];
                 let mut acc = [Acc::default(); 2];
+                let mut f = [0.0; 2];
                 for k in 0..xc.len() {
                     let i = c * CH + k;
                     xc[k] += alpha * ps[i];
@@ -168,29 +199,43 @@ pub fn solve<R: Reduce>(
                     rc[k] = ri;
                     let r2 = ri * ri;
                     let t = [r2, r2 * inv_d[i]];
-                    m[0].add(t[0]);
-                    m[1].add(t[1]);
-                    acc[0].add(t[0] * s_r[0]);
-                    acc[1].add(t[1] * s_r[1]);
+                    if reproducible {
+                        m[0].add(t[0]);
+                        m[1].add(t[1]);
+                        acc[0].add(t[0] * s_r[0]);
+                        acc[1].add(t[1] * s_r[1]);
+                    } else {
+                        f[0] += t[0];
+                        f[1] += t[1];
+                    }
                 }
-                (m.map(Bound::get), acc.map(Acc::value))
+                (m.map(Bound::get), acc.map(Acc::value), f)
             })
-            .reduce(
-                || ([0.0; 2], [0; 2]),
-                |a, b| (fixed::max(a.0, b.0), fixed::add(a.1, b.1)),
-            );
-        let m = comm.max_n(m);
+            .collect::<Vec<_>>();
         let rs: &[f64] = r;
-        let [rr, rz_new] =
-            if fixed::scale_fits(s_r[0], m[0], bits) && fixed::scale_fits(s_r[1], m[1], bits) {
-                fixed::reduce(acc, s_r, m, comm)
-            } else {
-                fixed::exact_sums(n, n_bound, m, comm, |i| {
-                    let r2 = rs[i] * rs[i];
-                    [r2, r2 * inv_d[i]]
-                })
-            };
-        s_r = m.map(|v| fixed::scale_for(v, bits, HEADROOM));
+        let [rr, rz_new] = if reproducible {
+            let (m, acc) = parts.iter().fold(([0.0; 2], [0i128; 2]), |a, b| {
+                (fixed::max(a.0, b.0), fixed::add(a.1, b.1))
+            });
+            let m = comm.max_n(m);
+            let sums =
+                if fixed::scale_fits(s_r[0], m[0], bits) && fixed::scale_fits(s_r[1], m[1], bits) {
+                    fixed::reduce(acc, s_r, m, comm)
+                } else {
+                    fixed::exact_sums(n, n_bound, m, comm, |i| {
+                        let r2 = rs[i] * rs[i];
+                        [r2, r2 * inv_d[i]]
+                    })
+                };
+            s_r = m.map(|v| fixed::scale_for(v, bits, HEADROOM));
+            sums
+        } else {
+            comm.sum_n(
+                parts
+                    .iter()
+                    .fold([0.0; 2], |a, b| [a[0] + b.2[0], a[1] + b.2[1]]),
+            )
+        };
         st.iterations = it;
         st.residual = rr.sqrt() / bnorm;
         if st.residual < tol {
@@ -250,6 +295,7 @@ mod tests {
             &comm,
             &mut ws,
             n as u64,
+            true,
             |_| {},
         );
         assert!(st.converged, "{st:?}");
@@ -270,6 +316,7 @@ mod tests {
             &comm,
             &mut ws,
             n as u64,
+            true,
             |_| {},
         );
         assert_eq!(st2.iterations, 0);

@@ -5,9 +5,9 @@
 //! SUM_CHUNK terms, then i128); integer addition does not depend on order. The rank partials travel as three 40-bit words each, so their sum over ranks is
 //! exact too (up to 2^23 ranks). The scale comes from a global bound of the terms'
 //! magnitude, so that even `n_bound` terms of that size fit: the largest term maps below
-//! 2^(61 - bits), bits = log2(n_bound). The rounding error is then at most about
-//! n_bound^2 2^-109 of the largest term, below that of an ordinary f64 sum for up to 2^30
-//! terms. A non-finite term makes the sum NaN (its magnitude counts as infinite).
+//! 2^(50 - bits), bits = log2(n_bound). The rounding error is then at most about
+//! n_bound^2 2^-98 of the largest term, below that of an ordinary f64 sum for up to 2^30
+//! terms (2^-38 of the largest term at 10^9 terms). A non-finite term makes the sum NaN (its magnitude counts as infinite).
 
 use rayon::prelude::*;
 
@@ -18,6 +18,9 @@ use crate::comm::Reduce;
 /// bits, the fractions of SUM_CHUNK = 4096 terms add up below 2^60 in one i64.
 const FRAC_BITS: i32 = 48;
 const FRAC: f64 = (1u64 << FRAC_BITS) as f64;
+/// Scaled terms stay below 2^(TOP - bits): below 2^50, so that rounding to an integer by
+/// adding and subtracting 1.5 2^52 is exact, and n_bound of them sum below 2^50.
+const TOP: i32 = 50;
 /// Word size of the cross-rank reduction.
 const WORD: i32 = 40;
 
@@ -56,7 +59,7 @@ pub fn bits_for(n_bound: u64) -> i32 {
 pub fn scale_for(max_abs: f64, bits: i32, headroom: i32) -> f64 {
     if max_abs > 0.0 && max_abs.is_finite() {
         let e = max_abs.log2().floor() as i32 + 1;
-        2f64.powi((61 - bits - headroom - e).clamp(-1000, 1000))
+        2f64.powi((TOP - bits - headroom - e).clamp(-1000, 1000))
     } else {
         0.0
     }
@@ -68,15 +71,15 @@ pub fn scale_fits(scale: f64, max_abs: f64, bits: i32) -> bool {
     if scale == 0.0 || !max_abs.is_finite() {
         return false;
     }
-    let top = 2f64.powi(61 - bits);
+    let top = 2f64.powi(TOP - bits);
     let a = max_abs * scale;
     a < top && (max_abs == 0.0 || a >= top * 2f64.powi(-16))
 }
 
 /// A fixed-point accumulator for at most SUM_CHUNK terms: integer parts and fractions
-/// (FRAC_BITS bits, cut toward zero) in two i64. Casts instead of `f64::trunc`, which is a
-/// libm call on baseline x86-64: `a as i64` is one instruction, `h as f64` is exact (the value
-/// came from an f64) and so is `a - h`.
+/// (FRAC_BITS bits, cut toward zero) in two i64. The integer part is split off in floating
+/// point ((a + 1.5 2^52) - 1.5 2^52 rounds |a| < 2^51 to the nearest integer, exactly), so
+/// the two conversions to integers do not wait on each other, and `a - h` is exact.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Acc {
     hi: i64,
@@ -84,12 +87,13 @@ pub struct Acc {
 }
 
 impl Acc {
-    /// Adds a (|a| < 2^61).
+    /// Adds a (|a| < 2^50).
     #[inline(always)]
     pub fn add(&mut self, a: f64) {
-        let h = a as i64;
-        self.hi += h;
-        self.lo += ((a - h as f64) * FRAC) as i64;
+        const ROUND: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
+        let h = (a + ROUND) - ROUND;
+        self.hi += h as i64;
+        self.lo += ((a - h) * FRAC) as i64;
     }
 
     /// The sum as a fixed-point i128 with FRAC_BITS fraction bits.
@@ -119,7 +123,11 @@ pub fn reduce<const K: usize, R: Reduce>(
     let mut out = [0.0; K];
     for k in 0..K {
         if scale[k] == 0.0 {
-            out[k] = if max_abs[k].is_finite() { 0.0 } else { f64::NAN };
+            out[k] = if max_abs[k].is_finite() {
+                0.0
+            } else {
+                f64::NAN
+            };
             continue;
         }
         let total = red[3 * k] as i128
@@ -218,6 +226,11 @@ mod tests {
         let comm = Comm::serial();
         let s = exact_sums(t.len(), 1 << 20, [m], &comm, |i| [t[i]]);
         let naive: f64 = t.iter().sum();
-        assert!((s[0] - naive).abs() <= 1e-12 * naive.abs(), "{} {}", s[0], naive);
+        assert!(
+            (s[0] - naive).abs() <= 1e-12 * naive.abs(),
+            "{} {}",
+            s[0],
+            naive
+        );
     }
 }
