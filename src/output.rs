@@ -265,8 +265,17 @@ fn write_h5(
     };
     let (n, d, total, lo) = (s.id.len(), s.dim, s.total, s.offset);
     let rows = lo..lo + n;
+    if [s.position.len(), s.velocity.len()] != [n * d, n * d]
+        || [s.pressure.len(), s.fluid.len(), s.kind.len()] != [n, n, n]
+    {
+        return Err(OutputError::Hdf5 {
+            path: path.display().to_string(),
+            msg: "snapshot arrays of different lengths".into(),
+        });
+    }
     let pos = ndarray::ArrayView2::from_shape((n, d), &s.position).map_err(shape_err)?;
     let vel = ndarray::ArrayView2::from_shape((n, d), &s.velocity).map_err(shape_err)?;
+    let collective = comm.size() > 1 && comm.raw_for_hdf5().is_some();
     let mut own: hdf5::Result<()> = Ok(());
     for (name, v) in [("position", pos), ("velocity", vel)] {
         let ds = f
@@ -274,28 +283,36 @@ fn write_h5(
             .shape((total, d))
             .create(name)
             .map_err(&e)?;
-        if n > 0 && own.is_ok() {
-            own = ds.write_slice(v, (rows.clone(), ..));
+        if collective {
+            let r = seam::write_rows(&ds, lo, n, d, v.as_ptr().cast(), seam::Type::F64);
+            own = own.and(r);
+        } else if n > 0 {
+            own = own.and(ds.write_slice(v, (rows.clone(), ..)));
         }
     }
     fn column<T: hdf5::H5Type>(
         f: &hdf5::File,
         name: &str,
-        total: usize,
-        rows: std::ops::Range<usize>,
+        (total, lo, collective): (usize, usize, bool),
         v: &[T],
+        ty: seam::Type,
         own: &mut hdf5::Result<()>,
     ) -> hdf5::Result<()> {
         let ds = f.new_dataset::<T>().shape(total).create(name)?;
-        if !v.is_empty() && own.is_ok() {
-            *own = ds.write_slice(v, rows);
+        if collective {
+            let r = seam::write_rows(&ds, lo, v.len(), 1, v.as_ptr().cast(), ty);
+            *own = std::mem::replace(own, Ok(())).and(r);
+        } else if !v.is_empty() {
+            let r = ds.write_slice(v, lo..lo + v.len());
+            *own = std::mem::replace(own, Ok(())).and(r);
         }
         Ok(())
     }
-    column(&f, "pressure", total, rows.clone(), &s.pressure, &mut own).map_err(&e)?;
-    column(&f, "fluid", total, rows.clone(), &s.fluid, &mut own).map_err(&e)?;
-    column(&f, "kind", total, rows.clone(), &s.kind, &mut own).map_err(&e)?;
-    column(&f, "id", total, rows, &s.id, &mut own).map_err(&e)?;
+    let at = (total, lo, collective);
+    column(&f, "pressure", at, &s.pressure, seam::Type::F64, &mut own).map_err(&e)?;
+    column(&f, "fluid", at, &s.fluid, seam::Type::I32, &mut own).map_err(&e)?;
+    column(&f, "kind", at, &s.kind, seam::Type::U8, &mut own).map_err(&e)?;
+    column(&f, "id", at, &s.id, seam::Type::U64, &mut own).map_err(&e)?;
     f.new_attr::<f64>()
         .create("time")
         .and_then(|a| a.write_scalar(&time))
@@ -307,4 +324,81 @@ fn write_h5(
     // Every dataset and attribute handle is dropped by now, as a parallel close requires.
     f.close().map_err(&e)?;
     own.map_err(&e)
+}
+
+/// The thin HDF5 seam: a collective (MPI-IO) write of a block of rows, which hdf5-metno's
+/// high-level API does not offer (its writes are independent). Every rank calls it for every
+/// dataset, in the same order, with its own block (possibly empty).
+mod seam {
+    use hdf5_sys::h5d::{H5Dget_space, H5Dwrite};
+    use hdf5_sys::h5p::H5P_CLS_DATASET_XFER;
+    use hdf5_sys::h5p::{H5FD_mpio_xfer_t, H5Pclose, H5Pcreate, H5Pset_dxpl_mpio};
+    use hdf5_sys::h5s::{
+        H5S_seloper_t, H5Sclose, H5Screate_simple, H5Sselect_hyperslab, H5Sselect_none,
+    };
+    use hdf5_sys::h5t::{H5T_NATIVE_DOUBLE, H5T_NATIVE_INT32, H5T_NATIVE_UCHAR, H5T_NATIVE_UINT64};
+
+    /// Memory type of the buffer.
+    #[derive(Clone, Copy)]
+    pub enum Type {
+        F64,
+        I32,
+        U8,
+        U64,
+    }
+
+    /// Writes `n` rows of `width` values from `buf` at row `lo` of the 1D (width 1) or 2D
+    /// dataset `ds`, as a collective transfer.
+    pub fn write_rows(
+        ds: &hdf5::Dataset,
+        lo: usize,
+        n: usize,
+        width: usize,
+        buf: *const std::ffi::c_void,
+        ty: Type,
+    ) -> hdf5::Result<()> {
+        let rank = if width == 1 { 1 } else { 2 };
+        let start = [lo as u64, 0];
+        let count = [n as u64, width as u64];
+        let empty = [0u64; 1];
+        // SAFETY: plain HDF5 C calls on identifiers created here (closed before return) and
+        // on the open dataset `ds`; `buf` points to n * width values of type `ty` (checked
+        // by the caller), read only when n > 0.
+        let status = unsafe {
+            let mem_type = match ty {
+                Type::F64 => *H5T_NATIVE_DOUBLE,
+                Type::I32 => *H5T_NATIVE_INT32,
+                Type::U8 => *H5T_NATIVE_UCHAR,
+                Type::U64 => *H5T_NATIVE_UINT64,
+            };
+            let fspace = H5Dget_space(ds.id());
+            let mspace = if n > 0 {
+                H5Sselect_hyperslab(
+                    fspace,
+                    H5S_seloper_t::H5S_SELECT_SET,
+                    start.as_ptr(),
+                    std::ptr::null(),
+                    count.as_ptr(),
+                    std::ptr::null(),
+                );
+                H5Screate_simple(rank, count.as_ptr(), std::ptr::null())
+            } else {
+                H5Sselect_none(fspace);
+                let m = H5Screate_simple(1, empty.as_ptr(), std::ptr::null());
+                H5Sselect_none(m);
+                m
+            };
+            let dxpl = H5Pcreate(*H5P_CLS_DATASET_XFER);
+            H5Pset_dxpl_mpio(dxpl, H5FD_mpio_xfer_t::H5FD_MPIO_COLLECTIVE);
+            let status = H5Dwrite(ds.id(), mem_type, mspace, fspace, dxpl, buf);
+            H5Pclose(dxpl);
+            H5Sclose(mspace);
+            H5Sclose(fspace);
+            status
+        };
+        if status < 0 {
+            return Err(hdf5::Error::from("collective H5Dwrite failed"));
+        }
+        Ok(())
+    }
 }
