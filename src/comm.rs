@@ -179,6 +179,7 @@ impl Comm {
         if first == u64::MAX {
             return None;
         }
+        // The failing rank's message, length first.
         let root = w.process_at_rank(first as i32);
         let mut bytes = if first as usize == self.rank {
             local.unwrap_or_default().into_bytes()
@@ -190,24 +191,6 @@ impl Comm {
         bytes.resize(len as usize, 0);
         root.broadcast_into(&mut bytes[..]);
         Some((first as usize, String::from_utf8_lossy(&bytes).into_owned()))
-    }
-
-    /// Broadcasts a string from rank 0.
-    pub fn broadcast_string(&self, s: &str) -> String {
-        let Some(w) = self.multi() else {
-            return s.to_string();
-        };
-        let root = w.process_at_rank(0);
-        let mut bytes = if self.is_root() {
-            s.as_bytes().to_vec()
-        } else {
-            Vec::new()
-        };
-        let mut len = bytes.len() as u64;
-        root.broadcast_into(&mut len);
-        bytes.resize(len as usize, 0);
-        root.broadcast_into(&mut bytes[..]);
-        String::from_utf8_lossy(&bytes).into_owned()
     }
 
     /// Sends `to_lo` to rank - 1 and `to_hi` to rank + 1 and returns (what rank - 1 sent

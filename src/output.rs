@@ -3,7 +3,8 @@
 //!
 //! On several ranks, rank 0 writes the text files and the index; every snapshot is one
 //! HDF5 file written by all ranks through parallel HDF5 (MPI-IO): file and dataset creation
-//! are collective, and each rank writes its own contiguous block of rows.
+//! are collective, and each rank writes its own contiguous block of rows in a collective
+//! transfer (`seam`).
 
 use std::fs;
 use std::io::{BufWriter, Write};

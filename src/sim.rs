@@ -145,7 +145,7 @@ pub struct RankFigures {
     pub migration_seconds: f64,
     pub reduction_seconds: f64,
     pub reductions_per_step: f64,
-    /// This rank's load (fluid and wall particles plus DUMMY_LOAD per dummy) over the mean.
+    /// This rank's load (the sum of `Simulation::work`) over the mean.
     pub load_ratio: f64,
 }
 
@@ -318,6 +318,17 @@ impl<const D: usize> Simulation<D> {
         let r = sim.layout(comm);
         agree(comm, r)?;
         sim.search();
+        // The first cut weighed particles by kind; now that every particle has its
+        // neighbours, cut again by work if that is out of balance.
+        if comm.size() > 1 && sim.rebalance(comm)? {
+            let ring = sim.periodic.ring(comm.size());
+            migrate(&mut sim.p, &sim.slabs, comm, sim.total, ring)?;
+            sim.reorder();
+            let r = sim.layout(comm);
+            agree(comm, r)?;
+            sim.search();
+        }
+        sim.ghost_sum = sim.halo.ghosts() as u64;
         Ok(sim)
     }
 
@@ -386,12 +397,16 @@ impl<const D: usize> Simulation<D> {
         Ok(())
     }
 
+    /// The work of owned particle i for the balance: its neighbour count (the search, the
+    /// number density, its PPE row and its gradient all walk that list) plus DUMMY_LOAD, so
+    /// that a dummy (no list of its own) counts little. Needs the list of the owned set.
+    fn work(&self, i: usize) -> f64 {
+        DUMMY_LOAD + self.list.of(i).len() as f64
+    }
+
     /// This rank's load for balancing.
     fn load(&self) -> f64 {
-        self.p.kind[..self.p.n_owned]
-            .iter()
-            .map(|&k| load_of(k))
-            .sum()
+        (0..self.p.n_owned).map(|i| self.work(i)).sum()
     }
 
     /// Counts over all ranks. Collective.
@@ -782,26 +797,26 @@ impl<const D: usize> Simulation<D> {
 
     /// Re-cuts the slabs when the load imbalance max/mean exceeds the threshold; the next
     /// migration moves the particles. Collective.
-    fn rebalance(&mut self, comm: &Comm) -> Result<(), SimError> {
+    /// Returns whether the cuts moved.
+    fn rebalance(&mut self, comm: &Comm) -> Result<bool, SimError> {
         let load = self.load();
         let [max] = comm.max_n([load]);
         let mean = comm.sum(load) / comm.size() as f64;
         if mean <= 0.0 || max / mean <= self.case.parallel.rebalance_threshold {
-            return Ok(());
+            return Ok(false);
         }
         let n = self.p.n_owned;
         let zs: Vec<f64> = self.p.pos[..n].iter().map(|x| x[D - 1]).collect();
-        let kind = &self.p.kind;
         // Cuts that would make a slab thinner than the halo (the load piled into a few
         // slabs) are not taken: the old ones stay, and the imbalance with them. The outcome
         // is the same on every rank (it comes from the global histogram).
-        match Slabs::balanced(comm, &zs, |i| load_of(kind[i]), self.depth_wall) {
+        match Slabs::balanced(comm, &zs, |i| self.work(i), self.depth_wall) {
             Ok(slabs) => {
                 self.slabs = slabs;
                 self.rebalances += 1;
-                Ok(())
+                Ok(true)
             }
-            Err(SimError::SlabTooThin { .. }) => Ok(()),
+            Err(SimError::SlabTooThin { .. }) => Ok(false),
             Err(e) => Err(e),
         }
     }
@@ -817,31 +832,20 @@ impl<const D: usize> Simulation<D> {
                 continue;
             }
             let x = self.p.pos[i];
-            for k in 0..D {
-                if self.periodic.axes[k] {
-                    if !x[k].is_finite() {
-                        return Err(SimError::NonFinite {
-                            field: "position",
-                            step: self.step + 1,
-                            time: self.time,
-                            id: self.p.id[i],
-                        });
-                    }
-                    continue;
-                }
+            if !x.iter().all(|v| v.is_finite()) {
+                return Err(SimError::NonFinite {
+                    field: "position",
+                    step: self.step + 1,
+                    time: self.time,
+                    id: self.p.id[i],
+                });
+            }
+            for k in (0..D).filter(|&k| !self.periodic.axes[k]) {
                 for high in [false, true] {
                     let out = if high { x[k] - hi[k] } else { lo[k] - x[k] };
                     let walled = self.faces.contains(&Face { axis: k, high });
                     let limit = if walled { depth } else { 0.0 };
-                    if out > limit || !x[k].is_finite() {
-                        if !x[k].is_finite() {
-                            return Err(SimError::NonFinite {
-                                field: "position",
-                                step: self.step + 1,
-                                time: self.time,
-                                id: self.p.id[i],
-                            });
-                        }
+                    if out > limit {
                         let face = format!("{}{}", if high { "+" } else { "-" }, names[k]);
                         return Err(SimError::LeftDomain {
                             id: self.p.id[i],

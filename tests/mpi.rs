@@ -147,12 +147,8 @@ fn a_panic_on_one_rank_aborts_the_job_at_once() {
     let out = out_dir("np2_panic");
     let case = root().join("cases/dam_break_2d.toml");
     let t0 = Instant::now();
-    let o = std::process::Command::new("mpirun")
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+    let o = mpirun_command(2)
         .env("MPSFLOW_TEST_PANIC_RANK", "1")
-        .args(["--oversubscribe", "--bind-to", "none", "-np", "2"])
-        .arg(bin())
         .args([
             "run",
             case.to_str().unwrap(),

@@ -29,18 +29,7 @@ pub fn run_case(case: &str, out: &Path, sets: &[&str]) -> String {
 /// with its output if it fails.
 pub fn run_case_np(np: usize, case: &str, out: &Path, sets: &[&str]) -> String {
     let mut cmd = if np > 1 {
-        let mut c = Command::new("mpirun");
-        c.env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-            .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-            .args([
-                "--oversubscribe",
-                "--bind-to",
-                "none",
-                "-np",
-                &np.to_string(),
-            ])
-            .arg(bin());
-        c
+        mpirun_command(np)
     } else {
         Command::new(bin())
     };
@@ -125,17 +114,7 @@ pub fn snapshots(out: &Path) -> Vec<Snapshot> {
 /// Runs the binary under OpenMPI's mpirun with `np` ranks (oversubscribed, unbound, as root
 /// allowed); returns (success, stdout + stderr). scripts/setup installs mpirun.
 pub fn mpirun(np: usize, args: &[&str]) -> (bool, String) {
-    let o = Command::new("mpirun")
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .args([
-            "--oversubscribe",
-            "--bind-to",
-            "none",
-            "-np",
-            &np.to_string(),
-        ])
-        .arg(bin())
+    let o = mpirun_command(np)
         .args(args)
         .output()
         .expect("cannot start mpirun: run scripts/setup to install OpenMPI");
@@ -145,4 +124,20 @@ pub fn mpirun(np: usize, args: &[&str]) -> (bool, String) {
         String::from_utf8_lossy(&o.stderr)
     );
     (o.status.success(), text)
+}
+
+/// `mpirun -np N BIN` (oversubscribed, unbound, as root allowed), arguments to follow.
+pub fn mpirun_command(np: usize) -> Command {
+    let mut c = Command::new("mpirun");
+    c.env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .args([
+            "--oversubscribe",
+            "--bind-to",
+            "none",
+            "-np",
+            &np.to_string(),
+        ])
+        .arg(bin());
+    c
 }
