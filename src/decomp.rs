@@ -73,9 +73,15 @@ impl Slabs {
         let mut acc = 0u64;
         let mut next = 1;
         for (b, &h) in hist.iter().enumerate() {
+            let before = acc;
             acc += h;
             while next < ranks && acc as f64 >= total as f64 * next as f64 / ranks as f64 {
-                cuts.push(zmin + (b + 1) as f64 * width);
+                // The cut goes on whichever side of this bin (a lattice layer, often) is
+                // closer to the target share.
+                let target = total as f64 * next as f64 / ranks as f64;
+                let below = (target - before as f64).abs() < (acc as f64 - target).abs();
+                let edge = if below && b > 0 { b } else { b + 1 };
+                cuts.push(zmin + edge as f64 * width);
                 next += 1;
             }
         }

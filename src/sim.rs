@@ -319,8 +319,8 @@ impl<const D: usize> Simulation<D> {
         agree(comm, r)?;
         sim.search();
         // The first cut weighed particles by kind; now that every particle has its
-        // neighbours, cut again by work if that is out of balance.
-        if comm.size() > 1 && sim.rebalance(comm)? {
+        // neighbours, cut again by work (whatever the imbalance: it costs one search).
+        if comm.size() > 1 && sim.rebalance(comm, true)? {
             let ring = sim.periodic.ring(comm.size());
             migrate(&mut sim.p, &sim.slabs, comm, sim.total, ring)?;
             sim.reorder();
@@ -537,7 +537,7 @@ impl<const D: usize> Simulation<D> {
             if comm.size() > 1
                 && (self.step + 1).is_multiple_of(self.case.parallel.rebalance_interval)
             {
-                self.rebalance(comm)?;
+                self.rebalance(comm, false)?;
             }
             let ring = self.periodic.ring(comm.size());
             migrate(&mut self.p, &self.slabs, comm, self.total, ring)?;
@@ -797,12 +797,12 @@ impl<const D: usize> Simulation<D> {
 
     /// Re-cuts the slabs when the load imbalance max/mean exceeds the threshold; the next
     /// migration moves the particles. Collective.
-    /// Returns whether the cuts moved.
-    fn rebalance(&mut self, comm: &Comm) -> Result<bool, SimError> {
+    /// With `always`, re-cuts whatever the imbalance. Returns whether the cuts moved.
+    fn rebalance(&mut self, comm: &Comm, always: bool) -> Result<bool, SimError> {
         let load = self.load();
         let [max] = comm.max_n([load]);
         let mean = comm.sum(load) / comm.size() as f64;
-        if mean <= 0.0 || max / mean <= self.case.parallel.rebalance_threshold {
+        if mean <= 0.0 || (!always && max / mean <= self.case.parallel.rebalance_threshold) {
             return Ok(false);
         }
         let n = self.p.n_owned;

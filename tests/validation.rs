@@ -101,7 +101,7 @@ fn hydrostatic_2d_pressure_within_3_percent() {
 
 /// The criterion in 3D. Known gap: 5.4% high at the third layer (docs/validation.md).
 #[test]
-#[ignore = "known gap: 3D pressure 5.4% high at the third layer (docs/validation.md)"]
+#[ignore = "known gap: 3D pressure 6.2% high at the third layer (docs/validation.md)"]
 fn hydrostatic_3d_pressure_within_3_percent() {
     let errs = hydrostatic_errors(
         "hydrostatic_3d.toml",
@@ -186,7 +186,7 @@ fn run_dam_break(case: &str, name: &str, dp: f64) -> (f64, Vec<(f64, f64, f64)>)
 /// The criterion: within 10% of the data for T <= 3 at L/36.
 /// Known gap: 10.4% at T = 2.7 (docs/validation.md).
 #[test]
-#[ignore = "known gap: dam-break front 10.4% ahead of the data at T = 2.7 (docs/validation.md)"]
+#[ignore = "known gap: dam-break front 10.3% ahead of the data at T = 2.7 (docs/validation.md)"]
 fn dam_break_2d_front_within_10_percent() {
     let (worst, _) = run_dam_break("dam_break_2d.toml", "dam_break_2d_strict", 0.004);
     assert!(
