@@ -104,7 +104,8 @@ fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
         }
     }
     if args.command == "check" {
-        if comm.is_root() {
+        // `check` starts no MPI: under mpirun, only the launcher's rank 0 prints.
+        if launcher_root() {
             report.print(&case);
             println!("case is valid");
         }
@@ -132,6 +133,15 @@ fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
     Ok(())
 }
 
+/// Rank 0 of the launcher (or no launcher), known before MPI starts: the other ranks stay
+/// quiet where MPI is not running (argument errors, `check`).
+fn launcher_root() -> bool {
+    let rank = std::env::var("OMPI_COMM_WORLD_RANK")
+        .or_else(|_| std::env::var("PMI_RANK"))
+        .unwrap_or_default();
+    rank.is_empty() || rank == "0"
+}
+
 /// Errors are printed once (by rank 0), as the chain of causes, and the process exits 1.
 fn main() {
     let code = match parse_args().and_then(|args| {
@@ -142,12 +152,8 @@ fn main() {
         let pool = pool.build().context("cannot set up the thread pool")?;
         Ok((args, pool))
     }) {
-        // Before MPI starts, the launcher's rank variable keeps the other ranks quiet.
         Err(e) => {
-            let rank = std::env::var("OMPI_COMM_WORLD_RANK")
-                .or_else(|_| std::env::var("PMI_RANK"))
-                .unwrap_or_default();
-            if rank.is_empty() || rank == "0" {
+            if launcher_root() {
                 eprintln!("Error: {e:#}");
             }
             1
@@ -161,10 +167,16 @@ fn main() {
             } else {
                 Comm::serial()
             };
+            // `run` knows its rank from MPI; `check` starts no MPI and asks the launcher.
+            let root = if args.command == "run" {
+                comm.is_root()
+            } else {
+                launcher_root()
+            };
             let code = match real_main(&comm, &args) {
                 Ok(()) => 0,
                 Err(e) => {
-                    if comm.is_root() {
+                    if root {
                         eprintln!("Error: {e:#}");
                     }
                     1
