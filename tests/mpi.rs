@@ -81,6 +81,31 @@ fn dam_break_2d_on_four_ranks_matches_one_rank() {
 }
 
 #[test]
+fn frequent_rebalancing_on_four_ranks_matches_one_rank() {
+    // Re-cut every 5 steps whatever the imbalance: particles cross several slabs (relayed
+    // migration) and the result must not change.
+    compare_with(
+        "dam_break_2d.toml",
+        "equiv_rebalance",
+        4,
+        100,
+        0.004,
+        &[
+            "parallel.rebalance_threshold=1.0",
+            "parallel.rebalance_interval=5",
+        ],
+    );
+    let summary = std::fs::read_to_string(out_dir_keep("equiv_rebalance_np4").join("summary.toml"))
+        .expect("summary");
+    let n: u64 = summary
+        .lines()
+        .find_map(|l| l.strip_prefix("rebalances = "))
+        .and_then(|v| v.trim().parse().ok())
+        .expect("rebalances in summary.toml");
+    assert!(n >= 10, "only {n} rebalances");
+}
+
+#[test]
 fn periodic_vertical_axis_on_two_and_four_ranks_matches_one_rank() {
     // The falling film: the first and last rank are neighbours across the vertical ring.
     compare("channel_2d.toml", "equiv_channel", 2, 100, 0.001);

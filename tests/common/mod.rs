@@ -14,6 +14,11 @@ pub fn root() -> PathBuf {
 }
 
 /// A fresh output directory for one test under target/test-out.
+/// The output directory of a test run, left as it is.
+pub fn out_dir_keep(name: &str) -> PathBuf {
+    root().join("target").join("test-out").join(name)
+}
+
 pub fn out_dir(name: &str) -> PathBuf {
     let d = root().join("target").join("test-out").join(name);
     let _ = std::fs::remove_dir_all(&d);
