@@ -17,7 +17,6 @@ pub trait Reduce {
     fn sum_n<const N: usize>(&self, v: [f64; N]) -> [f64; N];
     fn max(&self, v: f64) -> f64;
     fn max_n<const N: usize>(&self, v: [f64; N]) -> [f64; N];
-    fn min(&self, v: f64) -> f64;
     fn sum_u64(&self, v: u64) -> u64;
     /// Exact integer sums over ranks (order-free).
     fn sum_i64_n<const N: usize>(&self, v: [i64; N]) -> [i64; N];
@@ -344,10 +343,6 @@ impl Reduce for Comm {
         let mut out = [0.0; N];
         out.copy_from_slice(&r);
         out
-    }
-
-    fn min(&self, v: f64) -> f64 {
-        self.reduce_f64s(&[v], SystemOperation::min())[0]
     }
 
     fn sum_u64(&self, v: u64) -> u64 {
