@@ -130,6 +130,16 @@ impl Comm {
         }
     }
 
+    /// Element-wise sum over ranks of a vector of any length.
+    pub fn sum_f64s(&self, v: &[f64]) -> Vec<f64> {
+        self.reduce_f64s(v, SystemOperation::sum())
+    }
+
+    /// Element-wise maximum over ranks of a vector of any length.
+    pub fn max_f64s(&self, v: &[f64]) -> Vec<f64> {
+        self.reduce_f64s(v, SystemOperation::max())
+    }
+
     /// Element-wise sum over ranks of a vector of counts (histograms).
     pub fn sum_u64s(&self, v: &[u64]) -> Vec<u64> {
         match self.multi() {

@@ -25,6 +25,9 @@ pub struct Case {
     pub physics: Physics,
     #[serde(rename = "fluid")]
     pub fluids: Vec<Fluid>,
+    /// Explicit tensions of fluid pairs; the others follow from the fluids' own tensions.
+    #[serde(rename = "interface", default, skip_serializing_if = "Vec::is_empty")]
+    pub interfaces: Vec<Interface>,
     #[serde(rename = "region", default)]
     pub regions: Vec<Region>,
     #[serde(default)]
@@ -34,6 +37,8 @@ pub struct Case {
     pub pressure: PressureCfg,
     #[serde(default)]
     pub collision: CollisionCfg,
+    #[serde(default)]
+    pub surface_tension: SurfaceTensionCfg,
     #[serde(default)]
     pub output: OutputCfg,
     #[serde(default)]
@@ -75,6 +80,11 @@ pub struct Physics {
     /// Gravity vector [m/s^2]; defaults to zero.
     #[serde(default)]
     pub gravity: Vec<f64>,
+    /// Smoothed density (seed eq. 2, Shepard form) where fluids of different density meet.
+    /// Has no effect (and no cost) when all fluids share one density. Off by default: on
+    /// the 2D bubble it made the run blow up (docs/validation.md).
+    #[serde(default)]
+    pub density_smoothing: bool,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -85,6 +95,58 @@ pub struct Fluid {
     pub density: f64,
     /// Kinematic viscosity [m^2/s].
     pub viscosity: f64,
+    /// Surface tension against gas (or void) [N/m]; 0 for none.
+    #[serde(default)]
+    pub surface_tension: f64,
+    /// A gas: carries no surface-tension force of its own, and is tracked as gas bodies in
+    /// the statistics.
+    #[serde(default)]
+    pub gas: bool,
+}
+
+/// An explicit tension between two fluids.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Interface {
+    /// The two fluids' names.
+    pub fluids: Vec<String>,
+    /// [N/m]
+    pub tension: f64,
+}
+
+/// Surface-tension model.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceTensionCfg {
+    /// "potential" (interparticle potential, seed eq. 12) | "csf" (continuum surface force,
+    /// Brackbill et al. 1992) | "none".
+    #[serde(default = "default_tension_model")]
+    pub model: String,
+    /// Interface judgement of the interface area (seed eqs. 11 and 16): a particle with
+    /// fewer than beta * N0 neighbours of its own phase (walls count as own phase).
+    #[serde(default = "default_beta")]
+    pub beta: f64,
+    /// The force's band: particles whose own-phase number density is below band * n0.
+    #[serde(default = "default_band")]
+    pub band: f64,
+}
+
+fn default_band() -> f64 {
+    0.97
+}
+
+fn default_tension_model() -> String {
+    "potential".into()
+}
+
+impl Default for SurfaceTensionCfg {
+    fn default() -> Self {
+        SurfaceTensionCfg {
+            model: default_tension_model(),
+            beta: default_beta(),
+            band: default_band(),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -133,6 +195,10 @@ pub struct TimeCfg {
     /// Body-force number: dt <= body_force * sqrt(d_p / |g|).
     #[serde(default = "default_body_force")]
     pub body_force: f64,
+    /// Capillary number: dt <= capillary * sqrt(rho_mean d_p^3 / (2 pi sigma)) over every
+    /// pair of fluids with a tension (Brackbill et al. 1992).
+    #[serde(default = "default_capillary")]
+    pub capillary: f64,
     /// A time step below this stops the run as unstable [s]; default dt_max * 1e-4.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dt_min: Option<f64>,
@@ -149,6 +215,9 @@ fn default_viscous() -> f64 {
 }
 fn default_body_force() -> f64 {
     0.25
+}
+fn default_capillary() -> f64 {
+    1.0
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -192,6 +261,15 @@ pub struct PressureCfg {
     /// CG dot products as exact fixed-point sums: the same bits on any number of ranks.
     #[serde(default = "default_true")]
     pub reproducible: bool,
+    /// Free-surface (Dirichlet) judgement: "auto" (on, except in a closed domain with a
+    /// gas fluid, which particles fill: there a few misjudged particles would pin the
+    /// otherwise pure-Neumann PPE and blow the pressure up) | "on" | "off".
+    #[serde(default = "default_free_surface")]
+    pub free_surface: String,
+}
+
+fn default_free_surface() -> String {
+    "auto".into()
 }
 
 fn default_gamma() -> f64 {
@@ -234,6 +312,7 @@ impl Default for PressureCfg {
             clamp_negative: false,
             reproducible: true,
             gradient_correction: true,
+            free_surface: default_free_surface(),
         }
     }
 }
@@ -757,16 +836,7 @@ impl Case {
                 ));
             }
         }
-        if self.fluids.len() > 1 {
-            return Err(inv(
-                "fluid",
-                format!(
-                    "{} fluids given; this version solves one fluid (multiphase flow is not \
-                     implemented yet)",
-                    self.fluids.len()
-                ),
-            ));
-        }
+        self.validate_interfaces()?;
         if self.regions.is_empty() {
             return Err(inv(
                 "region",
@@ -808,6 +878,7 @@ impl Case {
         pos("time.cfl", t.cfl)?;
         pos("time.viscous", t.viscous)?;
         pos("time.body_force", t.body_force)?;
+        pos("time.capillary", t.capillary)?;
         if t.cfl > 1.0 {
             return Err(inv(
                 "time.cfl",
@@ -856,6 +927,15 @@ impl Case {
             return Err(inv(
                 "pressure.surface_density",
                 format!("must lie in [0, 1), got {}", p.surface_density),
+            ));
+        }
+        if !["auto", "on", "off"].contains(&p.free_surface.as_str()) {
+            return Err(inv(
+                "pressure.free_surface",
+                format!(
+                    "must be \"auto\", \"on\" or \"off\", got \"{}\"",
+                    p.free_surface
+                ),
             ));
         }
         crate::pressure::Preconditioner::from_name(&p.preconditioner)?;
@@ -907,6 +987,140 @@ impl Case {
             ));
         }
         self.validate_periodic()
+    }
+
+    /// Surface tensions, gas flags and explicit interfaces.
+    fn validate_interfaces(&self) -> Result<(), CaseError> {
+        let inv = |key: String, msg: String| CaseError::Invalid { key, msg };
+        for (i, f) in self.fluids.iter().enumerate() {
+            let s = f.surface_tension;
+            if !(s >= 0.0 && s.is_finite()) {
+                return Err(inv(
+                    format!("fluid[{i}].surface_tension"),
+                    format!(
+                        "must be a tension >= 0 in N/m, got {s} (fluid \"{}\")",
+                        f.name
+                    ),
+                ));
+            }
+            if f.gas && s > 0.0 {
+                return Err(inv(
+                    format!("fluid[{i}].surface_tension"),
+                    format!(
+                        "fluid \"{}\" is a gas: a tension is given on the liquid side (the \
+                         liquid's surface_tension, against gas), so remove it here",
+                        f.name
+                    ),
+                ));
+            }
+        }
+        let st = &self.surface_tension;
+        if !["potential", "csf", "none"].contains(&st.model.as_str()) {
+            return Err(inv(
+                "surface_tension.model".into(),
+                format!(
+                    "unknown model \"{}\"; available: \"potential\", \"csf\", \"none\"",
+                    st.model
+                ),
+            ));
+        }
+        if st.model == "csf"
+            && self.fluids.len() < 2
+            && self.fluids.iter().any(|f| f.surface_tension > 0.0)
+        {
+            return Err(inv(
+                "surface_tension.model".into(),
+                "\"csf\" needs the fluid on the other side of the surface as particles (add a \
+                 gas fluid around the liquid), or use \"potential\" for a liquid facing void"
+                    .into(),
+            ));
+        }
+        if !(st.band > 0.5 && st.band < 1.0) {
+            return Err(inv(
+                "surface_tension.band".into(),
+                format!(
+                    "must lie in (0.5, 1), got {} (0.97 is the default)",
+                    st.band
+                ),
+            ));
+        }
+        if !(st.beta > 0.0 && st.beta <= 1.0) {
+            return Err(inv(
+                "surface_tension.beta".into(),
+                format!("must lie in (0, 1], got {}", st.beta),
+            ));
+        }
+        let mut seen: Vec<(usize, usize)> = Vec::new();
+        for (k, itf) in self.interfaces.iter().enumerate() {
+            let key = format!("interface[{k}].fluids");
+            if itf.fluids.len() != 2 {
+                return Err(inv(
+                    key,
+                    format!("needs two fluid names, got {}", itf.fluids.len()),
+                ));
+            }
+            let mut idx = [0usize; 2];
+            for (m, name) in itf.fluids.iter().enumerate() {
+                idx[m] = self.fluid_index(name).ok_or_else(|| {
+                    let names: Vec<&str> = self.fluids.iter().map(|f| f.name.as_str()).collect();
+                    inv(
+                        key.clone(),
+                        format!(
+                            "unknown fluid \"{name}\"; the case defines {}",
+                            names.join(", ")
+                        ),
+                    )
+                })?;
+            }
+            if idx[0] == idx[1] {
+                return Err(inv(
+                    key,
+                    format!("names the same fluid \"{}\" twice", itf.fluids[0]),
+                ));
+            }
+            let pair = (idx[0].min(idx[1]), idx[0].max(idx[1]));
+            if seen.contains(&pair) {
+                return Err(inv(
+                    key,
+                    format!(
+                        "the pair {} / {} is given twice",
+                        itf.fluids[0], itf.fluids[1]
+                    ),
+                ));
+            }
+            seen.push(pair);
+            let t = itf.tension;
+            if !(t >= 0.0 && t.is_finite()) {
+                return Err(inv(
+                    format!("interface[{k}].tension"),
+                    format!("must be a tension >= 0 in N/m, got {t}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Tension between fluids a and b [N/m]: an explicit `[[interface]]`, else a gas
+    /// against a liquid takes the liquid's surface_tension, two liquids Antonoff's rule
+    /// |sigma_a - sigma_b| (seed eq. 15), two gases none.
+    pub fn pair_tension(&self, a: usize, b: usize) -> f64 {
+        if a == b {
+            return 0.0;
+        }
+        let (fa, fb) = (&self.fluids[a], &self.fluids[b]);
+        for itf in &self.interfaces {
+            let i = self.fluid_index(&itf.fluids[0]);
+            let j = self.fluid_index(&itf.fluids[1]);
+            if (i == Some(a) && j == Some(b)) || (i == Some(b) && j == Some(a)) {
+                return itf.tension;
+            }
+        }
+        match (fa.gas, fb.gas) {
+            (true, true) => 0.0,
+            (true, false) => fb.surface_tension,
+            (false, true) => fa.surface_tension,
+            (false, false) => (fa.surface_tension - fb.surface_tension).abs(),
+        }
     }
 
     /// True for each periodic axis.

@@ -74,6 +74,11 @@ impl Lattice {
         }
     }
 
+    /// Spacing of the lattice's layers along `axis`, in units of d_p.
+    pub fn step(self, axis: usize) -> f64 {
+        self.steps()[axis]
+    }
+
     /// The lattice repeats itself after this many d_p along `axis` (a periodic domain's
     /// length must be a whole number of periods).
     pub fn period(self, axis: usize) -> f64 {

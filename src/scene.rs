@@ -53,14 +53,16 @@ impl<const D: usize> Scene<D> {
         let lo = &case.domain.lo;
         let hi = &case.domain.hi;
         let tol = 1e-9 * dp;
-        // Wall sites: up to half a spacing behind the face; dummies out to r_e behind that.
-        let wall_depth = 0.5 * dp + tol;
-        let thickness = 0.5 * dp + re + tol;
+        // Wall sites: the first lattice layer behind the face (less than one layer step
+        // behind it, whether or not the domain's length is a whole number of steps);
+        // dummies out to r_e behind that.
+        let step: Vec<f64> = (0..D).map(|k| lattice.step(k) * dp).collect();
         let walled = |axis: usize, high: bool| faces.contains(&Face { axis, high });
         let periodic = case.periodic_axes();
         let mut ext_lo = lo.clone();
         let mut ext_hi = hi.clone();
         for f in &faces {
+            let thickness = step[f.axis] + re + tol;
             if f.high {
                 ext_hi[f.axis] += thickness;
             } else {
@@ -82,8 +84,9 @@ impl<const D: usize> Scene<D> {
         let mut dummy_sites = Vec::new();
         for s in sites {
             // Distance behind each face; a site on a walled face counts as behind it.
-            let mut depth = 0.0f64;
             let mut behind = false;
+            // Behind the first wall layer of some face.
+            let mut deep = false;
             let mut dropped = false;
             for k in 0..D {
                 let below = lo[k] - s[k];
@@ -101,7 +104,7 @@ impl<const D: usize> Scene<D> {
                     }
                 } else if walled(k, high) && out >= -tol {
                     behind = true;
-                    depth = depth.max(out.max(0.0));
+                    deep |= out >= step[k] - tol;
                 } else if out > tol {
                     dropped = true;
                 }
@@ -110,10 +113,10 @@ impl<const D: usize> Scene<D> {
                 continue;
             }
             if behind {
-                if depth <= wall_depth {
-                    wall_sites.push(s);
-                } else {
+                if deep {
                     dummy_sites.push(s);
+                } else {
+                    wall_sites.push(s);
                 }
                 continue;
             }

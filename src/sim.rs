@@ -10,10 +10,12 @@ use rayon::prelude::*;
 use crate::collision::Collision;
 use crate::comm::{Comm, Reduce};
 use crate::config::{axis_names, Case, Face};
+use crate::csf::{surface_energies, Csf};
 use crate::decomp::{Slabs, DUMMY_LOAD};
 use crate::error::SimError;
 use crate::halo::{migrate, Halo, Periodic};
 use crate::lattice::{Lattice, LatticeConstants};
+use crate::multiphase::{interface_counts, smoothed_density, Phases};
 use crate::neighbor::{build_list, CellGrid, NeighborList};
 use crate::output::{prepare_dir, Output, SnapshotData};
 use crate::particles::{Kind, Particles, NO_PARTNER};
@@ -22,6 +24,7 @@ use crate::pressure::gradient::PressureGradient;
 use crate::pressure::ppe::{PpeInputs, PpeSystem};
 use crate::pressure::{self, GradientScheme, PpeParams, Preconditioner, SourceScheme};
 use crate::scene::{Scene, SceneCounts};
+use crate::surface_tension::{PotentialTension, TensionInputs};
 use crate::timers::{Phase, Timers, PHASES};
 use crate::timestep::DtLimits;
 use crate::viscosity::ViscosityModel;
@@ -50,6 +53,19 @@ pub struct CaseReport {
     pub memory_bytes: usize,
     pub fluid_names: Vec<String>,
     pub particle_volume: f64,
+    /// The surface-tension calibration: S (the plane sum of phi) and the pair tensions.
+    pub tension: Option<TensionReport>,
+}
+
+#[derive(Debug, Clone)]
+pub struct TensionReport {
+    /// Bulk threshold and outer-layer number density of the band.
+    pub n_b: f64,
+    pub n_1: f64,
+    /// Band sum S [m in 3D, m^2 in 2D].
+    pub band_sum: f64,
+    /// (fluid a, fluid b, sigma_ab [N/m], share carried by a [N/m]); a == b: against void.
+    pub pairs: Vec<(String, String, f64, f64)>,
 }
 
 impl CaseReport {
@@ -92,10 +108,34 @@ impl CaseReport {
                 "none".to_string()
             }
         };
+        if let Some(t) = &self.tension {
+            let unit = if case.dim == 3 { "m" } else { "m^2" };
+            println!(
+                "surface tension (potential model): band below n = {:.4} (outer layer {:.4}), band sum S = {:.4e} {unit} = {:.4} d_p^{}, C = sigma / S = {:.4e} sigma",
+                t.n_b,
+                t.n_1,
+                t.band_sum,
+                t.band_sum / dp.powi(4 - case.dim as i32),
+                4 - case.dim,
+                1.0 / t.band_sum
+            );
+            for (a, b, sigma, share) in &t.pairs {
+                if a == b {
+                    println!("  {a:<33} sigma {sigma:.4e} N/m against void");
+                } else {
+                    println!(
+                        "  {:<33} sigma {sigma:.4e} N/m, carried {share:.4e} by {a}, {:.4e} by {b}",
+                        format!("{a} / {b}"),
+                        sigma - share
+                    );
+                }
+            }
+        }
         println!("time-step limits:");
         println!("  CFL (at rest: none)    {}", show(l.cfl));
         println!("  viscous                {}", show(l.viscous));
         println!("  body force             {}", show(l.body_force));
+        println!("  capillary              {}", show(l.capillary));
         println!("  dt_max                 {}", show(l.dt_max));
         println!(
             "  derived dt             {} (set by {})",
@@ -167,8 +207,28 @@ pub struct Simulation<const D: usize> {
     ghost_sum: u64,
     /// An error of rank 0's output, raised at the next agreement point.
     pending: Option<SimError>,
+    /// Density of each particle: its fluid's, or smoothed where fluids meet.
     rho: Vec<f64>,
+    /// The fluid density of each particle (walls: the first fluid's), when smoothing.
+    rho0: Vec<f64>,
     mu: Vec<f64>,
+    phases: Phases,
+    tension: Option<PotentialTension>,
+    csf: Option<Csf>,
+    /// Colour normals of each of the CSF's fluids, on owned and ghost particles.
+    normals: Vec<Vec<Vector<D>>>,
+    /// Each particle's band weight and tension (`PotentialTension::particle_band`).
+    band: Vec<f64>,
+    sigma: Vec<f64>,
+    /// Interface particles of each fluid pair at the start (seed eq. 16's A0).
+    area0: Vec<u64>,
+    /// Every face is walled or periodic: without void inside, the PPE has no Dirichlet row
+    /// and fixes the pressure only up to a constant.
+    closed_domain: bool,
+    /// This step's PPE had no Dirichlet row (see `project_rhs`).
+    ppe_pure_neumann: bool,
+    /// The free-surface judgement is on (`pressure.free_surface`).
+    free_surface: bool,
     nd: Vec<f64>,
     count: Vec<u32>,
     div: Vec<f64>,
@@ -260,6 +320,58 @@ impl<const D: usize> Simulation<D> {
             g[k] = gv[k];
         }
         let nu_max = case.fluids.iter().map(|f| f.viscosity).fold(0.0, f64::max);
+        let phases = Phases::from_case(&case);
+        let csf = if case.surface_tension.model == "csf" {
+            let n = case.fluids.len();
+            let pair = |a: usize, b: usize| {
+                if a == b {
+                    case.fluids[a].surface_tension
+                } else {
+                    case.pair_tension(a, b)
+                }
+            };
+            let mut e = surface_energies(n, &pair);
+            if n == 2 {
+                let t = case.pair_tension(0, 1);
+                e = match (phases.gas[0], phases.gas[1]) {
+                    (true, false) => vec![0.0, t],
+                    (false, true) => vec![t, 0.0],
+                    _ => vec![0.5 * t, 0.5 * t],
+                };
+            }
+            let energies: Vec<(usize, f64)> = e
+                .into_iter()
+                .enumerate()
+                .filter(|(_, s)| *s != 0.0)
+                .collect();
+            (!energies.is_empty()).then_some(Csf {
+                energies,
+                l0: dp,
+                re,
+                n0: consts.n0,
+            })
+        } else {
+            None
+        };
+        let tension = if case.surface_tension.model == "potential" {
+            let own: Vec<f64> = case.fluids.iter().map(|f| f.surface_tension).collect();
+            let pair = |a: usize, b: usize| case.pair_tension(a, b);
+            PotentialTension::new::<D>(
+                lattice,
+                dp,
+                re,
+                volume,
+                case.surface_tension.band,
+                &TensionInputs {
+                    gas: &phases.gas,
+                    own: &own,
+                    density: &phases.density,
+                    tension: &pair,
+                },
+            )
+        } else {
+            None
+        };
         let faces = case.faces()?;
         let grad = GradientScheme::from_name(&case.pressure.gradient)?;
         let source = SourceScheme::from_name(&case.pressure.source)?;
@@ -281,7 +393,18 @@ impl<const D: usize> Simulation<D> {
             ghost_sum: 0,
             pending: None,
             rho: Vec::new(),
+            rho0: Vec::new(),
             mu: Vec::new(),
+            phases,
+            tension,
+            csf,
+            normals: Vec::new(),
+            band: Vec::new(),
+            sigma: Vec::new(),
+            area0: Vec::new(),
+            closed_domain: false,
+            ppe_pure_neumann: false,
+            free_surface: true,
             nd: vec![0.0; n],
             count: vec![0; n],
             div: vec![0.0; n],
@@ -314,10 +437,26 @@ impl<const D: usize> Simulation<D> {
             last_dt: 0.0,
             case,
         };
+        sim.closed_domain = (0..D).all(|k| {
+            sim.periodic.axes[k]
+                || (sim.faces.contains(&Face {
+                    axis: k,
+                    high: false,
+                }) && sim.faces.contains(&Face {
+                    axis: k,
+                    high: true,
+                }))
+        });
+        sim.free_surface = match sim.case.pressure.free_surface.as_str() {
+            "on" => true,
+            "off" => false,
+            _ => !(sim.closed_domain && sim.phases.gas.iter().any(|&g| g)),
+        };
         sim.reorder();
         let r = sim.layout(comm);
         agree(comm, r)?;
         sim.search();
+        sim.smooth_density(comm);
         // The first cut weighed particles by kind; now that every particle has its
         // neighbours, cut again by work (whatever the imbalance: it costs one search).
         if comm.size() > 1 && sim.rebalance(comm, true)? {
@@ -327,8 +466,10 @@ impl<const D: usize> Simulation<D> {
             let r = sim.layout(comm);
             agree(comm, r)?;
             sim.search();
+            sim.smooth_density(comm);
         }
         sim.ghost_sum = sim.halo.ghosts() as u64;
+        sim.area0 = sim.interface_totals(comm);
         Ok(sim)
     }
 
@@ -346,15 +487,21 @@ impl<const D: usize> Simulation<D> {
             });
         let n = self.p.len();
         self.ghost_sum += self.halo.ghosts() as u64;
-        let fl = &self.case.fluids;
+        let ph = &self.phases;
         self.rho.clear();
         self.rho
-            .extend(self.p.fluid.iter().map(|&f| fl[f.max(0) as usize].density));
+            .extend(self.p.fluid.iter().map(|&f| ph.density[f.max(0) as usize]));
+        if ph.wall_smoothing {
+            self.rho0.clear();
+            self.rho0.extend_from_slice(&self.rho);
+        }
         self.mu.clear();
-        self.mu.extend(self.p.fluid.iter().map(|&f| {
-            let f = &fl[f.max(0) as usize];
-            f.density * f.viscosity
-        }));
+        self.mu.extend(
+            self.p
+                .fluid
+                .iter()
+                .map(|&f| ph.dynamic_viscosity[f.max(0) as usize]),
+        );
         self.nd.resize(n, 0.0);
         self.count.resize(n, 0);
         self.div.resize(n, 0.0);
@@ -397,6 +544,82 @@ impl<const D: usize> Simulation<D> {
         Ok(())
     }
 
+    /// The smoothed density (multiphase.rs) of the owned fluid and wall particles, then of
+    /// the ghosts. Needs the neighbour list. Nothing to do with one density. Collective.
+    fn smooth_density(&mut self, comm: &Comm) {
+        if !self.phases.wall_smoothing {
+            return;
+        }
+        let fluids_too = self.phases.smoothing;
+        let n_owned = self.p.n_owned;
+        let (pos, kind, rho0, list, re) =
+            (&self.p.pos, &self.p.kind, &self.rho0, &self.list, self.re);
+        self.rho[..n_owned]
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .for_each(|(i, r)| {
+                if kind[i] == Kind::Wall || (fluids_too && kind[i] == Kind::Fluid) {
+                    *r = smoothed_density(i, pos, kind, rho0, list, re);
+                }
+            });
+        self.halo.forward(comm, n_owned, &mut self.rho);
+    }
+
+    /// Interface particles of every fluid pair (Phases::pairs order), over all ranks
+    /// (seed eqs. 11 and 16). Needs the neighbour list. Collective when there are pairs.
+    fn interface_totals(&self, comm: &Comm) -> Vec<u64> {
+        let pairs = self.phases.pairs();
+        if pairs.is_empty() {
+            return Vec::new();
+        }
+        let nf = self.phases.len();
+        let beta = self.case.surface_tension.beta * self.consts.count0 as f64;
+        let (pos, kind, fluid, list, re) = (
+            &self.p.pos,
+            &self.p.kind,
+            &self.p.fluid,
+            &self.list,
+            self.re,
+        );
+        // counts[a * nf + b]: particles of a on its interface with b.
+        let counts = (0..self.p.n_owned)
+            .into_par_iter()
+            .with_min_len(4096)
+            .filter(|&i| kind[i] == Kind::Fluid)
+            .fold(
+                || (vec![0u64; nf * nf], vec![false; nf]),
+                |(mut c, mut seen), i| {
+                    let a = fluid[i] as usize;
+                    interface_counts(
+                        i,
+                        pos,
+                        kind,
+                        fluid,
+                        list,
+                        re,
+                        beta,
+                        &mut seen,
+                        &mut c[a * nf..(a + 1) * nf],
+                    );
+                    (c, seen)
+                },
+            )
+            .map(|(c, _)| c)
+            .reduce(
+                || vec![0u64; nf * nf],
+                |mut a, b| {
+                    a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
+                    a
+                },
+            );
+        let local: Vec<u64> = pairs
+            .iter()
+            .map(|&(a, b)| counts[a * nf + b] + counts[b * nf + a])
+            .collect();
+        comm.sum_u64s(&local)
+    }
+
     /// The work of owned particle i for the balance: its neighbour count (the search, the
     /// number density, its PPE row and its gradient all walk that list) plus DUMMY_LOAD, so
     /// that a dummy (no list of its own) counts little. Needs the list of the owned set.
@@ -428,6 +651,31 @@ impl<const D: usize> Simulation<D> {
             memory_bytes: (bytes_per_particle::<D>(nb) * n as f64) as usize,
             fluid_names: self.case.fluids.iter().map(|f| f.name.clone()).collect(),
             particle_volume: self.volume,
+            tension: self.tension.as_ref().map(|t| {
+                let ph = &self.phases;
+                let mut pairs = Vec::new();
+                for a in 0..ph.len() {
+                    for b in a..ph.len() {
+                        let sigma = if a == b {
+                            if ph.gas[a] {
+                                0.0
+                            } else {
+                                self.case.fluids[a].surface_tension
+                            }
+                        } else {
+                            ph.pair_tension(a, b)
+                        };
+                        let share = if a == b { sigma } else { t.share(a, b) };
+                        pairs.push((ph.names[a].clone(), ph.names[b].clone(), sigma, share));
+                    }
+                }
+                TensionReport {
+                    n_b: t.n_b,
+                    n_1: t.band.n_1,
+                    band_sum: t.band.sum,
+                    pairs,
+                }
+            }),
         }
     }
 
@@ -496,10 +744,64 @@ impl<const D: usize> Simulation<D> {
                 .forward_vectors(comm, n_owned, &mut self.p.vel, false);
         });
 
-        // 1. Predict: u* = u + dt (nu lap u + g), r* = r + dt u*.
+        // 1. Predict: u* = u + dt (nu lap u + g + F_s / m), r* = r + dt u*.
+        if let Some(t) = &self.tension {
+            timers.time(Phase::Explicit, || {
+                let (pos, kind, fluid, list) =
+                    (&self.p.pos, &self.p.kind, &self.p.fluid, &self.list);
+                self.band.resize(pos.len(), 0.0);
+                self.sigma.resize(pos.len(), 0.0);
+                self.band[..n_owned]
+                    .par_iter_mut()
+                    .zip(self.sigma[..n_owned].par_iter_mut())
+                    .enumerate()
+                    .with_min_len(MIN_LEN)
+                    .for_each(|(i, (b, s))| {
+                        (*b, *s) = if kind[i] == Kind::Fluid {
+                            t.particle_band(i, pos, kind, fluid, list)
+                        } else {
+                            (0.0, 0.0)
+                        };
+                    });
+            });
+            timers.time(Phase::Halo, || {
+                self.halo.forward(comm, n_owned, &mut self.band);
+                self.halo.forward(comm, n_owned, &mut self.sigma);
+            });
+        }
+        if let Some(csf) = &self.csf {
+            let n_all = self.p.len();
+            self.normals.resize(csf.energies.len(), Vec::new());
+            for (k, &(a, _)) in csf.energies.iter().enumerate() {
+                timers.time(Phase::Explicit, || {
+                    let (pos, kind, fluid, list) =
+                        (&self.p.pos, &self.p.kind, &self.p.fluid, &self.list);
+                    let nv = &mut self.normals[k];
+                    nv.resize(n_all, Vector::<D>::zeros());
+                    nv[..n_owned]
+                        .par_iter_mut()
+                        .enumerate()
+                        .with_min_len(MIN_LEN)
+                        .for_each(|(i, n)| {
+                            *n = if kind[i] == Kind::Fluid {
+                                csf.normal(a as i32, i, pos, kind, fluid, list)
+                            } else {
+                                Vector::<D>::zeros()
+                            };
+                        });
+                });
+                timers.time(Phase::Halo, || {
+                    self.halo
+                        .forward_vectors(comm, n_owned, &mut self.normals[k], false)
+                });
+            }
+        }
         timers.time(Phase::Explicit, || {
-            let (pos, vel, kind) = (&self.p.pos, &self.p.vel, &self.p.kind);
+            let (pos, vel, kind, fluid) = (&self.p.pos, &self.p.vel, &self.p.kind, &self.p.fluid);
+            let (csf, normals, density) = (self.csf.as_ref(), &self.normals, &self.phases.density);
             let (mu, rho, list, g) = (&self.mu, &self.rho, &self.list, self.g);
+            let tension = self.tension.as_ref();
+            let (band, sigma) = (&self.band, &self.sigma);
             let visc = ViscosityModel::Laplacian;
             self.scratch[..n_owned]
                 .par_iter_mut()
@@ -507,7 +809,29 @@ impl<const D: usize> Simulation<D> {
                 .with_min_len(MIN_LEN)
                 .for_each(|(i, us)| {
                     *us = if kind[i] == Kind::Fluid {
-                        let a = visc.acceleration(i, pos, vel, kind, mu, rho, list, c_lap, re);
+                        let mut a = visc.acceleration(i, pos, vel, kind, mu, rho, list, c_lap, re);
+                        if let Some(t) = tension {
+                            a += t.acceleration(i, pos, kind, fluid, band, sigma, list);
+                        }
+                        if let Some(c) = csf {
+                            let mut f = Vector::<D>::zeros();
+                            for (k, &(_, e)) in c.energies.iter().enumerate() {
+                                f += c.force_direction(i, pos, kind, &normals[k], list) * e;
+                            }
+                            if f != Vector::<D>::zeros() {
+                                // Density-scaled CSF: the local Shepard density.
+                                let mut num = 0.0;
+                                let mut den = 0.0;
+                                list.for_each_within(i, pos, re, |j, _, _, w| {
+                                    if kind[j] == Kind::Fluid {
+                                        num += density[fluid[j] as usize] * w;
+                                        den += w;
+                                    }
+                                });
+                                let rho_s = if den > 0.0 { num / den } else { rho[i] };
+                                a += f / rho_s;
+                            }
+                        }
                         vel[i] + (a + g) * dt
                     } else {
                         vel[i]
@@ -554,6 +878,7 @@ impl<const D: usize> Simulation<D> {
         })?;
         let n_owned = self.p.n_owned;
         timers.time(Phase::Search, || self.search());
+        timers.time(Phase::Density, || self.smooth_density(comm));
 
         // 4. Collision of too-close pairs.
         if let Some(col) = self.collision {
@@ -593,6 +918,13 @@ impl<const D: usize> Simulation<D> {
         // 5. Number density n*, neighbour count, free surface, divergence of u*.
         timers.time(Phase::Density, || {
             let (pos, vel, kind, list) = (&self.p.pos, &self.p.vel, &self.p.kind, &self.list);
+            // Neither a gas particle nor a particle with a gas neighbour is a free-surface
+            // (Dirichlet) particle: gas particles cluster and thin out inside a bubble, and
+            // a Dirichlet p = 0 in or next to the gas collapses the bubble's pressure. The
+            // free surface is that of a liquid (or wall) facing void.
+            let (gas, fluid) = (&self.phases.gas, &self.p.fluid);
+            let any_gas = gas.iter().any(|&g| g);
+            let judge = self.free_surface;
             let beta_n0 = self.case.pressure.surface_beta * self.consts.count0 as f64;
             let beta_nd = self.case.pressure.surface_density * self.consts.n0;
             self.nd[..n_owned]
@@ -607,15 +939,24 @@ impl<const D: usize> Simulation<D> {
                     let mut nn = 0.0;
                     let mut cc = 0u32;
                     let mut d = 0.0;
+                    let mut near_gas = false;
                     list.for_each_within(i, pos, re, |j, rij, r2, w| {
                         nn += w;
                         cc += 1;
                         d += (vel[j] - ui).dot(&rij) * w / r2;
+                        if any_gas && kind[j] == Kind::Fluid {
+                            near_gas |= gas[fluid[j] as usize];
+                        }
                     });
                     *n = nn;
                     *c = cc;
                     *dv = d * c_grad;
-                    *s = kind[i] != Kind::Dummy && ((cc as f64) < beta_n0 || nn < beta_nd);
+                    let is_gas = kind[i] == Kind::Fluid && gas[fluid[i] as usize];
+                    *s = judge
+                        && kind[i] != Kind::Dummy
+                        && !is_gas
+                        && !near_gas
+                        && ((cc as f64) < beta_n0 || nn < beta_nd);
                 });
         });
         timers.time(Phase::Halo, || {
@@ -642,6 +983,9 @@ impl<const D: usize> Simulation<D> {
                 div: &self.div,
             };
             self.ppe.assemble(&inp, n_owned, &self.list, &prm);
+            if self.closed_domain && prm.alpha == 0.0 {
+                self.ppe_pure_neumann = self.project_rhs(comm);
+            }
             // Warm start: last pressures of the unknowns, then of the ghost unknowns.
             let (pres, po, row_of) = (&self.p.pressure, &self.ppe.particle_of, &self.ppe.row_of);
             self.x.clear();
@@ -701,6 +1045,9 @@ impl<const D: usize> Simulation<D> {
                 },
             )
         });
+        if self.ppe_pure_neumann {
+            timers.time(Phase::Cg, || self.zero_mean_solution(comm));
+        }
         timers.transfer(Phase::Cg, Phase::Halo, st.refresh_seconds);
         self.cg_iter_sum += st.iterations as u64;
         self.cg_iter_max = self.cg_iter_max.max(st.iterations);
@@ -727,6 +1074,7 @@ impl<const D: usize> Simulation<D> {
                 &self.rho,
                 &self.list,
             );
+            let fluid = &self.p.fluid;
             let grad = PressureGradient {
                 scheme: self.grad,
                 correction: self.case.pressure.gradient_correction,
@@ -737,7 +1085,7 @@ impl<const D: usize> Simulation<D> {
                 .par_iter_mut()
                 .enumerate()
                 .with_min_len(MIN_LEN)
-                .for_each(|(i, ph)| *ph = grad.phat(i, pos, pres, list));
+                .for_each(|(i, ph)| *ph = grad.phat(i, pos, pres, fluid, list));
             let (phat, surface) = (&self.phat, &self.surface);
             self.scratch[..n_owned]
                 .par_iter_mut()
@@ -745,7 +1093,7 @@ impl<const D: usize> Simulation<D> {
                 .with_min_len(MIN_LEN)
                 .for_each(|(i, du)| {
                     *du = if kind[i] == Kind::Fluid {
-                        grad.velocity_change(dt, i, pos, pres, rho, surface, phat, list)
+                        grad.velocity_change(dt, i, pos, pres, rho, kind, surface, phat, list)
                     } else {
                         Vector::<D>::zeros()
                     };
@@ -793,6 +1141,43 @@ impl<const D: usize> Simulation<D> {
             }
         }
         self.halo.forward(comm, n_owned, &mut self.p.pressure);
+    }
+
+    /// In a closed domain without void, no PPE row is Dirichlet and the matrix is singular
+    /// (constants are its null space): the system is made consistent by removing the mean
+    /// of the right-hand side, so CG converges to a solution fixed up to a constant.
+    /// Returns whether that was needed. Collective (reproducible sums).
+    fn project_rhs(&mut self, comm: &Comm) -> bool {
+        let n_owned = self.p.n_owned;
+        let (kind, surface) = (&self.p.kind, &self.surface);
+        let dirichlet = (0..n_owned)
+            .filter(|&i| kind[i] != Kind::Dummy && surface[i])
+            .count() as u64;
+        let rows = self.ppe.matrix.nrows();
+        let [dirichlet, total_rows] = comm.sum_u64s(&[dirichlet, rows as u64])[..] else {
+            return false;
+        };
+        if dirichlet > 0 || total_rows == 0 {
+            return false;
+        }
+        let rhs = &mut self.ppe.rhs;
+        let m = comm.max(rhs.iter().fold(0.0f64, |a, &b| a.max(b.abs())));
+        let [sum] = pressure::fixed::exact_sums(rows, self.total, [m], comm, |i| [rhs[i]]);
+        let mean = sum / total_rows as f64;
+        rhs.iter_mut().for_each(|b| *b -= mean);
+        true
+    }
+
+    /// Shifts the solution of a pure-Neumann PPE to zero mean over the unknowns (the
+    /// constant is arbitrary; this keeps it from drifting). Collective.
+    fn zero_mean_solution(&mut self, comm: &Comm) {
+        let rows = self.ppe.matrix.nrows();
+        let total_rows = comm.sum_u64(rows as u64);
+        let x = &mut self.x;
+        let m = comm.max(x[..rows].iter().fold(0.0f64, |a, &b| a.max(b.abs())));
+        let [sum] = pressure::fixed::exact_sums(rows, self.total, [m], comm, |i| [x[i]]);
+        let mean = sum / total_rows.max(1) as f64;
+        x.iter_mut().for_each(|v| *v -= mean);
     }
 
     /// Re-cuts the slabs when the load imbalance max/mean exceeds the threshold; the next
@@ -894,7 +1279,95 @@ impl<const D: usize> Simulation<D> {
         for a in axis_names(D) {
             h.push(format!("fluid_max_{a}"));
         }
+        let ph = &self.phases;
+        if ph.len() > 1 {
+            for (a, b) in ph.pairs() {
+                let (a, b) = (&ph.names[a], &ph.names[b]);
+                h.push(format!("interface_{a}_{b}"));
+                h.push(format!("area_ratio_{a}_{b}"));
+            }
+            for g in (0..ph.len()).filter(|&g| ph.gas[g]) {
+                let g = &ph.names[g];
+                for a in axis_names(D) {
+                    h.push(format!("{g}_centroid_{a}"));
+                }
+                h.push(format!("{g}_top"));
+                h.push(format!("{g}_width"));
+                h.push(format!("{g}_height"));
+                h.push(format!("{g}_rise_velocity"));
+            }
+            for l in (0..ph.len()).filter(|&l| !ph.gas[l]) {
+                h.push(format!("max_height_{}", ph.names[l]));
+            }
+        }
         h
+    }
+
+    /// The multiphase columns of stats.csv (see `stats_header`). Collective (three
+    /// reductions) when the case has several fluids.
+    fn phase_stats(&self, comm: &Comm, row: &mut Vec<String>) {
+        let ph = &self.phases;
+        let nf = ph.len();
+        if nf < 2 {
+            return;
+        }
+        let area = self.interface_totals(comm);
+        for (k, &n) in area.iter().enumerate() {
+            row.push(n.to_string());
+            let a0 = self.area0.get(k).copied().unwrap_or(0);
+            row.push(if a0 > 0 {
+                format!("{:.6e}", n as f64 / a0 as f64)
+            } else {
+                "nan".to_string()
+            });
+        }
+        // Per fluid: sums (count, position D, vertical velocity) and maxima (max z, -min z,
+        // max x, -min x).
+        let p = &self.p;
+        let (ns, nm) = (D + 2, 4);
+        let mut sums = vec![0.0; nf * ns];
+        let mut maxs = vec![f64::NEG_INFINITY; nf * nm];
+        for i in (0..p.n_owned).filter(|&i| p.kind[i] == Kind::Fluid) {
+            let f = p.fluid[i] as usize;
+            let (x, z) = (p.pos[i][0], p.pos[i][D - 1]);
+            let s = &mut sums[f * ns..(f + 1) * ns];
+            s[0] += 1.0;
+            for k in 0..D {
+                s[1 + k] += p.pos[i][k];
+            }
+            s[1 + D] += p.vel[i][D - 1];
+            let m = &mut maxs[f * nm..(f + 1) * nm];
+            m[0] = m[0].max(z);
+            m[1] = m[1].max(-z);
+            m[2] = m[2].max(x);
+            m[3] = m[3].max(-x);
+        }
+        let sums = comm.sum_f64s(&sums);
+        let maxs = comm.max_f64s(&maxs);
+        let dp = self.case.particles.spacing;
+        let num = |x: f64| {
+            if x.is_finite() {
+                format!("{x:.6e}")
+            } else {
+                "nan".to_string()
+            }
+        };
+        for g in (0..nf).filter(|&g| ph.gas[g]) {
+            let s = &sums[g * ns..(g + 1) * ns];
+            let m = &maxs[g * nm..(g + 1) * nm];
+            let n = s[0];
+            for k in 0..D {
+                row.push(num(s[1 + k] / n));
+            }
+            row.push(num(m[0]));
+            // Extents of the particle centres plus one spacing (each particle fills d_p).
+            row.push(num(m[2] + m[3] + dp));
+            row.push(num(m[0] + m[1] + dp));
+            row.push(num(s[1 + D] / n));
+        }
+        for l in (0..nf).filter(|&l| !ph.gas[l]) {
+            row.push(num(maxs[l * nm]));
+        }
     }
 
     /// One row of stats.csv; fails on non-finite velocity or pressure.
@@ -931,7 +1404,7 @@ impl<const D: usize> Simulation<D> {
             }
             let u2 = u.norm_squared();
             umax = umax.max(u2);
-            ke += 0.5 * self.rho[i] * self.volume * u2;
+            ke += 0.5 * self.phases.density[p.fluid[i] as usize] * self.volume * u2;
             nf += 1;
             if self.surface[i] {
                 ns += 1;
@@ -973,6 +1446,7 @@ impl<const D: usize> Simulation<D> {
         for h in hi {
             row.push(format!("{h:.9e}"));
         }
+        self.phase_stats(comm, &mut row);
         match bad {
             Some(e) => Err(e),
             None => Ok(row),

@@ -1,5 +1,7 @@
-//! Adaptive time step: the smallest of the CFL, explicit-viscosity and body-force limits,
-//! capped by dt_max.
+//! Adaptive time step: the smallest of the CFL, explicit-viscosity, body-force and
+//! capillary limits, capped by dt_max.
+
+use crate::config::Case;
 
 #[derive(Debug, Clone, Copy)]
 pub struct DtLimits {
@@ -9,11 +11,41 @@ pub struct DtLimits {
     pub viscous: f64,
     /// body_force sqrt(d_p / |g|).
     pub body_force: f64,
+    /// capillary sqrt(rho_mean d_p^3 / (2 pi sigma)), the smallest over the fluid pairs
+    /// with a tension (Brackbill et al. 1992); infinite without surface tension.
+    pub capillary: f64,
     pub dt_max: f64,
 }
 
+/// The capillary time-step limit of a case (before the `time.capillary` factor): the
+/// smallest sqrt(rho_mean d_p^3 / (2 pi sigma)) over the pairs of fluids with a tension
+/// (rho_mean their mean density), and over the liquids with a tension against void.
+pub fn capillary_time(case: &Case) -> f64 {
+    if case.surface_tension.model == "none" {
+        return f64::INFINITY;
+    }
+    let dp = case.particles.spacing;
+    let f = &case.fluids;
+    let limit = |rho: f64, sigma: f64| {
+        if sigma > 0.0 {
+            (rho * dp.powi(3) / (2.0 * std::f64::consts::PI * sigma)).sqrt()
+        } else {
+            f64::INFINITY
+        }
+    };
+    let mut t = f64::INFINITY;
+    for a in 0..f.len() {
+        t = t.min(limit(f[a].density, f[a].surface_tension));
+        for b in a + 1..f.len() {
+            let rho = 0.5 * (f[a].density + f[b].density);
+            t = t.min(limit(rho, case.pair_tension(a, b)));
+        }
+    }
+    t
+}
+
 impl DtLimits {
-    pub fn new(case: &crate::config::Case, u_max: f64, nu_max: f64, g_norm: f64) -> DtLimits {
+    pub fn new(case: &Case, u_max: f64, nu_max: f64, g_norm: f64) -> DtLimits {
         let dp = case.particles.spacing;
         let t = &case.time;
         let inf = f64::INFINITY;
@@ -29,6 +61,7 @@ impl DtLimits {
             } else {
                 inf
             },
+            capillary: t.capillary * capillary_time(case),
             dt_max: t.dt_max,
         }
     }
@@ -37,6 +70,7 @@ impl DtLimits {
         self.cfl
             .min(self.viscous)
             .min(self.body_force)
+            .min(self.capillary)
             .min(self.dt_max)
     }
 
@@ -49,6 +83,8 @@ impl DtLimits {
             "CFL"
         } else if dt == self.viscous {
             "viscous"
+        } else if dt == self.capillary {
+            "capillary"
         } else {
             "body force"
         }

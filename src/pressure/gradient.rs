@@ -13,6 +13,7 @@
 
 use crate::error::CaseError;
 use crate::neighbor::NeighborList;
+use crate::particles::Kind;
 use crate::Vector;
 
 type Matrix<const D: usize> = nalgebra::SMatrix<f64, D, D>;
@@ -49,21 +50,29 @@ pub struct PressureGradient {
 }
 
 impl PressureGradient {
-    /// phat_i: the minimum pressure over i and its neighbours (`Pmin`), or p_i.
+    /// phat_i: the minimum pressure over i and its neighbours of its own phase (walls
+    /// and dummies included) (`Pmin`), or p_i. Other fluids are left out: across a
+    /// gas/liquid interface the minimum would come from the other phase and push the light
+    /// one with a force of order rho_liquid g d_p / rho_gas.
     #[inline(always)]
     pub fn phat<const D: usize>(
         &self,
         i: usize,
         pos: &[Vector<D>],
         pres: &[f64],
+        fluid: &[i32],
         list: &NeighborList,
     ) -> f64 {
         let mut m = pres[i];
         if self.scheme == GradientScheme::Pmin {
             let pi = pos[i];
+            let fi = fluid[i];
             for &j in list.of(i) {
                 let j = j as usize;
-                if pres[j] < m && (pos[j] - pi).norm_squared() < self.re * self.re {
+                if pres[j] < m
+                    && (fluid[j] == fi || fluid[j] < 0)
+                    && (pos[j] - pi).norm_squared() < self.re * self.re
+                {
                     m = pres[j];
                 }
             }
@@ -73,7 +82,9 @@ impl PressureGradient {
 
     /// Velocity change -dt grad(p)_i / rho_i of particle i, with beta_ij = 2 / (rho_i + rho_j):
     /// -(dt/n0) [C_i sum_j beta_ij (p_j - p_i) r_ij w_ij / r^2
-    ///          + d (p_i - phat_i) sum_j beta_ij r_ij w_ij / r^2].
+    ///          + d (p_i - phat_i) / rho_i sum_j r_ij w_ij / r^2].
+    /// The stabilising part takes 1 / rho_i, not beta_ij: with beta_ij it would carry a
+    /// spurious force (p_i - phat_i) grad(beta), about 1000x larger on gas next to liquid.
     /// C_i is the correction matrix of Khayyer & Gotoh (2011), [(1/n0) sum w r r^T / r^2]^-1,
     /// where `correction` is on, no neighbour is on the free surface and its diagonal lies in
     /// (0, 2d); d I elsewhere (the plain MPS gradient). The stabilising p_i - phat_i part
@@ -87,6 +98,7 @@ impl PressureGradient {
         pos: &[Vector<D>],
         pres: &[f64],
         rho: &[f64],
+        kind: &[Kind],
         surface: &[bool],
         phat: &[f64],
         list: &NeighborList,
@@ -97,11 +109,12 @@ impl PressureGradient {
         let mut a_stab = Vector::<D>::zeros();
         let mut m = Matrix::<D>::zeros();
         let mut near_surface = surface[i];
+        let inv_rho = 1.0 / rho[i];
         list.for_each_within(i, pos, re, |j, rij, r2, w| {
-            let beta = 2.0 / (rho[i] + rho[j]);
+            let beta = super::beta(rho[i], rho[j], false, kind[j] == Kind::Wall);
             let f = beta * w / r2;
             a += rij * (f * (pres[j] - pres[i]));
-            a_stab += rij * f;
+            a_stab += rij * (w / r2 * inv_rho);
             if self.correction {
                 m += rij * rij.transpose() * (w / r2);
                 near_surface |= surface[j];

@@ -48,6 +48,20 @@ impl SourceScheme {
     }
 }
 
+/// The pairwise coefficient beta_ij = 2 / (rho_i + rho_j) of the PPE and the pressure
+/// gradient (the harmonic mean of 1 / rho). Between a fluid particle and a wall the wall
+/// takes the fluid's density, beta = 1 / rho_fluid: a wall holds back the gas beside it as
+/// firmly as the liquid (with one wall density, a gas particle at a contact line would see
+/// a wall 1000x too weak and pass through it). Symmetric in i and j.
+#[inline(always)]
+pub fn beta(rho_i: f64, rho_j: f64, wall_i: bool, wall_j: bool) -> f64 {
+    match (wall_i, wall_j) {
+        (false, true) => 2.0 / (rho_i + rho_i),
+        (true, false) => 2.0 / (rho_j + rho_j),
+        _ => 2.0 / (rho_i + rho_j),
+    }
+}
+
 /// Fixed-size chunks for deterministic parallel sums: the partial sums are combined in chunk
 /// order, so the result does not depend on the number of threads.
 pub const SUM_CHUNK: usize = 4096;

@@ -153,7 +153,13 @@ impl PpeSystem {
                         if inp.kind[j] == Kind::Dummy {
                             return;
                         }
-                        let coef = prm.c_lap * 2.0 / (rho_i + inp.rho[j]) * w;
+                        let b = super::beta(
+                            rho_i,
+                            inp.rho[j],
+                            inp.kind[i] == Kind::Wall,
+                            inp.kind[j] == Kind::Wall,
+                        );
+                        let coef = prm.c_lap * b * w;
                         d += coef;
                         let cj = row_of[j];
                         if cj != u32::MAX {

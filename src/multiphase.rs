@@ -1,0 +1,146 @@
+//! Fluids and their pairs: densities, viscosities, gas flags and pair tensions of every
+//! fluid of the case, and the smoothed density of seed eq. 2 where fluids of different
+//! density meet.
+//!
+//! Smoothed density (Shepard form of seed eq. 2): rho_i = sum_j rho0_j w_ij / sum_j w_ij
+//! over the fluid neighbours j of i (i excluded), so that a particle whose neighbours are
+//! all of its own fluid keeps its fluid's density exactly (the plain form of eq. 2,
+//! sum m_j w_ij / integral w dV, gives 0.80 rho on HCP and 0.74 rho on cubic; see
+//! ../shared/notes/method.md section 4). Fluid particles take it with
+//! `physics.density_smoothing`. Wall particles always take it when the fluids' densities
+//! differ: the pairwise PPE coefficient 2 / (rho_i + rho_j) between a gas particle and a
+//! wall of the first fluid's density would be 1000x too small, the wall would not hold the
+//! gas back, and gas particles pass through walls (measured on bubble_water). A particle
+//! without fluid neighbours keeps rho0.
+
+use crate::config::Case;
+use crate::neighbor::NeighborList;
+use crate::particles::Kind;
+use crate::Vector;
+
+/// The fluids of a case and their pairs.
+#[derive(Debug, Clone)]
+pub struct Phases {
+    pub names: Vec<String>,
+    pub density: Vec<f64>,
+    /// Dynamic viscosity rho nu [Pa s].
+    pub dynamic_viscosity: Vec<f64>,
+    pub gas: Vec<bool>,
+    /// tension[a * n + b]: tension of the a/b interface [N/m] (0 on the diagonal).
+    pub tension: Vec<f64>,
+    /// Whether fluid particles take the smoothed density (several fluids of different
+    /// density, and `physics.density_smoothing`).
+    pub smoothing: bool,
+    /// Whether wall particles take it (several fluids of different density).
+    pub wall_smoothing: bool,
+}
+
+impl Phases {
+    pub fn from_case(case: &Case) -> Phases {
+        let n = case.fluids.len();
+        let mut tension = vec![0.0; n * n];
+        for a in 0..n {
+            for b in 0..n {
+                tension[a * n + b] = case.pair_tension(a, b);
+            }
+        }
+        let density: Vec<f64> = case.fluids.iter().map(|f| f.density).collect();
+        let varies = density.iter().any(|&r| r != density[0]);
+        Phases {
+            names: case.fluids.iter().map(|f| f.name.clone()).collect(),
+            dynamic_viscosity: case
+                .fluids
+                .iter()
+                .map(|f| f.density * f.viscosity)
+                .collect(),
+            gas: case.fluids.iter().map(|f| f.gas).collect(),
+            density,
+            tension,
+            smoothing: varies && case.physics.density_smoothing,
+            wall_smoothing: varies,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.names.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.names.is_empty()
+    }
+
+    /// Tension of the a/b interface [N/m].
+    pub fn pair_tension(&self, a: usize, b: usize) -> f64 {
+        self.tension[a * self.len() + b]
+    }
+
+    /// The unordered pairs (a < b) of distinct fluids.
+    pub fn pairs(&self) -> Vec<(usize, usize)> {
+        let n = self.len();
+        (0..n)
+            .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
+            .collect()
+    }
+}
+
+/// Smoothed density of particle i (fluid or wall) from the fluid densities `rho0` of its
+/// neighbours; rho0[i] where it has no fluid neighbour.
+#[inline(always)]
+pub fn smoothed_density<const D: usize>(
+    i: usize,
+    pos: &[Vector<D>],
+    kind: &[Kind],
+    rho0: &[f64],
+    list: &NeighborList,
+    re: f64,
+) -> f64 {
+    let mut num = 0.0;
+    let mut den = 0.0;
+    list.for_each_within(i, pos, re, |j, _, _, w| {
+        if kind[j] == Kind::Fluid {
+            num += rho0[j] * w;
+            den += w;
+        }
+    });
+    if den > 0.0 {
+        num / den
+    } else {
+        rho0[i]
+    }
+}
+
+/// Interface judgement of seed eq. 11 for the interface-area statistics (seed eq. 16):
+/// fluid particle i is on the interface of its fluid with fluid b when it has fewer than
+/// `beta_count` neighbours of its own phase (walls and dummies count as its own phase) and
+/// at least one neighbour of fluid b. Adds 1 to `counts[b]` for each such b.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn interface_counts<const D: usize>(
+    i: usize,
+    pos: &[Vector<D>],
+    kind: &[Kind],
+    fluid: &[i32],
+    list: &NeighborList,
+    re: f64,
+    beta_count: f64,
+    seen: &mut [bool],
+    counts: &mut [u64],
+) {
+    let fi = fluid[i];
+    seen.iter_mut().for_each(|s| *s = false);
+    let mut same = 0u32;
+    list.for_each_within(i, pos, re, |j, _, _, _| {
+        if kind[j] != Kind::Fluid || fluid[j] == fi {
+            same += 1;
+        } else {
+            seen[fluid[j] as usize] = true;
+        }
+    });
+    if (same as f64) < beta_count {
+        for (b, s) in seen.iter().enumerate() {
+            if *s {
+                counts[b] += 1;
+            }
+        }
+    }
+}
