@@ -118,8 +118,8 @@ pub struct Interface {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SurfaceTensionCfg {
-    /// "potential" (interparticle potential, seed eq. 12) | "csf" (continuum surface force,
-    /// Brackbill et al. 1992) | "none".
+    /// "csf" (continuum surface force, Brackbill et al. 1992; the default: it meets the
+    /// Laplace pressure) | "potential" (interparticle potential, seed eq. 12) | "none".
     #[serde(default = "default_tension_model")]
     pub model: String,
     /// Interface judgement of the interface area (seed eqs. 11 and 16): a particle with
@@ -136,7 +136,7 @@ fn default_band() -> f64 {
 }
 
 fn default_tension_model() -> String {
-    "potential".into()
+    "csf".into()
 }
 
 impl Default for SurfaceTensionCfg {
@@ -195,8 +195,8 @@ pub struct TimeCfg {
     /// Body-force number: dt <= body_force * sqrt(d_p / |g|).
     #[serde(default = "default_body_force")]
     pub body_force: f64,
-    /// Capillary number: dt <= capillary * sqrt(rho_mean d_p^3 / (2 pi sigma)) over every
-    /// pair of fluids with a tension (Brackbill et al. 1992).
+    /// Capillary number: dt <= capillary * sqrt(rho_light d_p^3 / (2 pi sigma)) over every
+    /// pair of fluids with a tension (rho_light the lighter one's density; timestep.rs).
     #[serde(default = "default_capillary")]
     pub capillary: f64,
     /// A time step below this stops the run as unstable [s]; default dt_max * 1e-4.
@@ -217,7 +217,7 @@ fn default_body_force() -> f64 {
     0.25
 }
 fn default_capillary() -> f64 {
-    1.0
+    1.5
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -1,20 +1,26 @@
 //! Surface tension as a continuum surface force (Brackbill, Kothe & Zemach 1992, J. Comput.
 //! Phys. 100:335), with MPS operators: `surface_tension.model = "csf"`.
 //!
-//! For each fluid a with a surface energy sigma'_a != 0, its colour c^a (1 on particles of
+//! The colours are phases: each liquid is one, and all gas fluids together are one (gases
+//! mix; a bubble and the air above the liquid are two fluids only for the statistics).
+//! For each phase a with a surface energy sigma'_a != 0, its colour c^a (1 on particles of
 //! a, 0 elsewhere, walls and dummies taking the colour of the particle that looks at them)
 //! gives
 //! - the normal n^a_i = (d / n0) sum_j (c^a_j - c^a_i) r_ij w_ij / r^2 (MPS gradient),
 //! - the curvature kappa^a_i = -(d / sum_j' w_ij) sum_j' (m_j - m_i) . r_ij w_ij / r^2 over the
 //!   neighbours j' with a reliable normal (|n| > 0.1 / l0), m = n / |n| (Morris 2000),
-//! - the acceleration a_i = sigma'_a kappa^a_i n^a_i / rho~_i, rho~ the smoothed density
-//!   (multiphase.rs), which is the mean of the two densities at a gas/liquid interface: the
-//!   density-scaled form of Brackbill et al., so the light side is not flung off.
+//! - the acceleration a_i = sigma'_a kappa^a_i n^a_i / rho_m, with rho_m the mean of the two
+//!   densities across the interface: (rho_a + rho_i) / 2 for a particle i of another fluid,
+//!   (rho_a + rho_o) / 2 for a particle of a, rho_o the mean density of its neighbours of
+//!   other fluids (weighted by w). This is the density-scaled form of Brackbill et al.:
+//!   both sides of a gas/liquid interface get the same acceleration, so the light side is
+//!   not flung off. (A particle with a nonzero normal always has a neighbour of the other
+//!   colour.)
 //!
-//! Pairs of fluids: sigma_ab = sigma'_a + sigma'_b for every pair, solved for sigma' (with
-//! two fluids sigma'_liquid = sigma, sigma'_gas = 0; with three, e.g. water/oil/air with
+//! Pairs of phases: sigma_ab = sigma'_a + sigma'_b for every pair, solved for sigma' (with
+//! two phases sigma'_liquid = sigma, sigma'_gas = 0; with three, e.g. water/oil/gas with
 //! Antonoff's rule, sigma'_w = (sigma_wg + sigma_wo - sigma_og) / 2 and so on; with more
-//! than three fluids the pair tensions are fitted in the least-squares sense).
+//! than three phases the pair tensions are fitted in the least-squares sense).
 
 use crate::neighbor::NeighborList;
 use crate::particles::Kind;
@@ -23,7 +29,11 @@ use crate::Vector;
 /// The CSF model of a case.
 #[derive(Debug, Clone)]
 pub struct Csf {
-    /// (fluid, sigma'_a) of the fluids with a surface energy.
+    /// Phase of each fluid.
+    pub phase: Vec<usize>,
+    /// Density of each phase (of its first fluid).
+    pub phase_density: Vec<f64>,
+    /// (phase, sigma'_a) of the phases with a surface energy.
     pub energies: Vec<(usize, f64)>,
     pub l0: f64,
     pub re: f64,
@@ -63,22 +73,23 @@ pub fn surface_energies(n: usize, tension: &dyn Fn(usize, usize) -> f64) -> Vec<
 }
 
 impl Csf {
-    /// The colour gradient n^a_i of owned particle i for fluid a.
+    /// The colour gradient n^a_i of owned particle i for phase a.
     #[inline(always)]
     pub fn normal<const D: usize>(
         &self,
-        a: i32,
+        a: usize,
         i: usize,
         pos: &[Vector<D>],
         kind: &[Kind],
         fluid: &[i32],
         list: &NeighborList,
     ) -> Vector<D> {
-        let ci = (fluid[i] == a) as i32 as f64;
+        let ph = &self.phase;
+        let ci = (ph[fluid[i] as usize] == a) as i32 as f64;
         let mut g = Vector::<D>::zeros();
         list.for_each_within(i, pos, self.re, |j, rij, r2, w| {
             let cj = if kind[j] == Kind::Fluid {
-                (fluid[j] == a) as i32 as f64
+                (ph[fluid[j] as usize] == a) as i32 as f64
             } else {
                 ci
             };
@@ -95,14 +106,20 @@ impl Csf {
         n.norm_squared() * self.l0 * self.l0 > 0.01
     }
 
-    /// kappa^a_i n^a_i of owned particle i, given the normals of fluid a on all particles.
+    /// The acceleration of owned fluid particle i by the surface energy `e` of phase a,
+    /// given the normals of phase a on all particles and the fluids' densities.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    pub fn force_direction<const D: usize>(
+    pub fn acceleration<const D: usize>(
         &self,
+        a: usize,
+        e: f64,
         i: usize,
         pos: &[Vector<D>],
         kind: &[Kind],
+        fluid: &[i32],
         normals: &[Vector<D>],
+        density: &[f64],
         list: &NeighborList,
     ) -> Vector<D> {
         let ni = normals[i];
@@ -110,11 +127,18 @@ impl Csf {
             return Vector::<D>::zeros();
         }
         let mi = ni / ni.norm();
+        let ph = &self.phase;
+        let own = ph[fluid[i] as usize] == a;
         let mut div = 0.0;
         let mut wsum = 0.0;
+        let (mut rho_o, mut w_o) = (0.0, 0.0);
         list.for_each_within(i, pos, self.re, |j, rij, r2, w| {
             if kind[j] != Kind::Fluid {
                 return;
+            }
+            if own && ph[fluid[j] as usize] != a {
+                rho_o += density[fluid[j] as usize] * w;
+                w_o += w;
             }
             let nj = normals[j];
             if !self.reliable(&nj) {
@@ -128,7 +152,15 @@ impl Csf {
             return Vector::<D>::zeros();
         }
         let kappa = -(D as f64) * div / wsum;
-        ni * kappa
+        let rho_m = if own {
+            if w_o == 0.0 {
+                return Vector::<D>::zeros();
+            }
+            0.5 * (self.phase_density[a] + rho_o / w_o)
+        } else {
+            0.5 * (self.phase_density[a] + density[fluid[i] as usize])
+        };
+        ni * (e * kappa / rho_m)
     }
 }
 

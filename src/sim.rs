@@ -59,6 +59,10 @@ pub struct CaseReport {
 
 #[derive(Debug, Clone)]
 pub struct TensionReport {
+    /// "potential" or "csf".
+    pub model: &'static str,
+    /// CSF: (fluid, surface energy sigma' [N/m]).
+    pub energies: Vec<(String, f64)>,
     /// Bulk threshold and outer-layer number density of the band.
     pub n_b: f64,
     pub n_1: f64,
@@ -108,7 +112,16 @@ impl CaseReport {
                 "none".to_string()
             }
         };
-        if let Some(t) = &self.tension {
+        if let Some(t) = self.tension.as_ref().filter(|t| t.model == "csf") {
+            println!("surface tension (CSF, Brackbill et al. 1992): surface energies sigma' (sigma_ab = sigma'_a + sigma'_b)");
+            for (a, e) in &t.energies {
+                println!("  {a:<33} sigma' {e:.4e} N/m");
+            }
+            for (a, b, sigma, _) in t.pairs.iter().filter(|p| p.0 != p.1) {
+                println!("  {:<33} sigma {sigma:.4e} N/m", format!("{a} / {b}"));
+            }
+        }
+        if let Some(t) = self.tension.as_ref().filter(|t| t.model == "potential") {
             let unit = if case.dim == 3 { "m" } else { "m^2" };
             println!(
                 "surface tension (potential model): band below n = {:.4} (outer layer {:.4}), band sum S = {:.4e} {unit} = {:.4} d_p^{}, C = sigma / S = {:.4e} sigma",
@@ -322,29 +335,48 @@ impl<const D: usize> Simulation<D> {
         let nu_max = case.fluids.iter().map(|f| f.viscosity).fold(0.0, f64::max);
         let phases = Phases::from_case(&case);
         let csf = if case.surface_tension.model == "csf" {
+            // Phases: each liquid, and all gases together.
             let n = case.fluids.len();
+            let mut phase = vec![0usize; n];
+            let mut rep: Vec<usize> = Vec::new();
+            let mut gas_phase = None;
+            for f in 0..n {
+                phase[f] = if phases.gas[f] {
+                    *gas_phase.get_or_insert_with(|| {
+                        rep.push(f);
+                        rep.len() - 1
+                    })
+                } else {
+                    rep.push(f);
+                    rep.len() - 1
+                };
+            }
+            let np = rep.len();
             let pair = |a: usize, b: usize| {
                 if a == b {
-                    case.fluids[a].surface_tension
+                    case.fluids[rep[a]].surface_tension
                 } else {
-                    case.pair_tension(a, b)
+                    case.pair_tension(rep[a], rep[b])
                 }
             };
-            let mut e = surface_energies(n, &pair);
-            if n == 2 {
-                let t = case.pair_tension(0, 1);
-                e = match (phases.gas[0], phases.gas[1]) {
+            let e = if np == 2 {
+                let t = pair(0, 1);
+                match (phases.gas[rep[0]], phases.gas[rep[1]]) {
                     (true, false) => vec![0.0, t],
                     (false, true) => vec![t, 0.0],
                     _ => vec![0.5 * t, 0.5 * t],
-                };
-            }
+                }
+            } else {
+                surface_energies(np, &pair)
+            };
             let energies: Vec<(usize, f64)> = e
                 .into_iter()
                 .enumerate()
                 .filter(|(_, s)| *s != 0.0)
                 .collect();
             (!energies.is_empty()).then_some(Csf {
+                phase_density: rep.iter().map(|&f| phases.density[f]).collect(),
+                phase,
                 energies,
                 l0: dp,
                 re,
@@ -651,7 +683,33 @@ impl<const D: usize> Simulation<D> {
             memory_bytes: (bytes_per_particle::<D>(nb) * n as f64) as usize,
             fluid_names: self.case.fluids.iter().map(|f| f.name.clone()).collect(),
             particle_volume: self.volume,
-            tension: self.tension.as_ref().map(|t| {
+            tension: self.csf.as_ref().map(|c| {
+                let ph = &self.phases;
+                let mut pairs = Vec::new();
+                for a in 0..ph.len() {
+                    for b in a + 1..ph.len() {
+                        pairs.push((ph.names[a].clone(), ph.names[b].clone(), ph.pair_tension(a, b), 0.0));
+                    }
+                }
+                TensionReport {
+                    model: "csf",
+                    energies: c
+                        .energies
+                        .iter()
+                        .map(|&(a, e)| {
+                            let names: Vec<&str> = (0..ph.len())
+                                .filter(|&f| c.phase[f] == a)
+                                .map(|f| ph.names[f].as_str())
+                                .collect();
+                            (names.join(" + "), e)
+                        })
+                        .collect(),
+                    n_b: 0.0,
+                    n_1: 0.0,
+                    band_sum: 0.0,
+                    pairs,
+                }
+            }).or_else(|| self.tension.as_ref().map(|t| {
                 let ph = &self.phases;
                 let mut pairs = Vec::new();
                 for a in 0..ph.len() {
@@ -670,12 +728,14 @@ impl<const D: usize> Simulation<D> {
                     }
                 }
                 TensionReport {
+                    model: "potential",
+                    energies: Vec::new(),
                     n_b: t.n_b,
                     n_1: t.band.n_1,
                     band_sum: t.band.sum,
                     pairs,
                 }
-            }),
+            })),
         }
     }
 
@@ -784,7 +844,7 @@ impl<const D: usize> Simulation<D> {
                         .with_min_len(MIN_LEN)
                         .for_each(|(i, n)| {
                             *n = if kind[i] == Kind::Fluid {
-                                csf.normal(a as i32, i, pos, kind, fluid, list)
+                                csf.normal(a, i, pos, kind, fluid, list)
                             } else {
                                 Vector::<D>::zeros()
                             };
@@ -814,22 +874,18 @@ impl<const D: usize> Simulation<D> {
                             a += t.acceleration(i, pos, kind, fluid, band, sigma, list);
                         }
                         if let Some(c) = csf {
-                            let mut f = Vector::<D>::zeros();
-                            for (k, &(_, e)) in c.energies.iter().enumerate() {
-                                f += c.force_direction(i, pos, kind, &normals[k], list) * e;
-                            }
-                            if f != Vector::<D>::zeros() {
-                                // Density-scaled CSF: the local Shepard density.
-                                let mut num = 0.0;
-                                let mut den = 0.0;
-                                list.for_each_within(i, pos, re, |j, _, _, w| {
-                                    if kind[j] == Kind::Fluid {
-                                        num += density[fluid[j] as usize] * w;
-                                        den += w;
-                                    }
-                                });
-                                let rho_s = if den > 0.0 { num / den } else { rho[i] };
-                                a += f / rho_s;
+                            for (k, &(fa, e)) in c.energies.iter().enumerate() {
+                                a += c.acceleration(
+                                    fa,
+                                    e,
+                                    i,
+                                    pos,
+                                    kind,
+                                    fluid,
+                                    &normals[k],
+                                    density,
+                                    list,
+                                );
                             }
                         }
                         vel[i] + (a + g) * dt

@@ -11,15 +11,19 @@ pub struct DtLimits {
     pub viscous: f64,
     /// body_force sqrt(d_p / |g|).
     pub body_force: f64,
-    /// capillary sqrt(rho_mean d_p^3 / (2 pi sigma)), the smallest over the fluid pairs
-    /// with a tension (Brackbill et al. 1992); infinite without surface tension.
+    /// capillary sqrt(rho_light d_p^3 / (2 pi sigma)), the smallest over the fluid pairs
+    /// with a tension; infinite without surface tension.
     pub capillary: f64,
     pub dt_max: f64,
 }
 
 /// The capillary time-step limit of a case (before the `time.capillary` factor): the
-/// smallest sqrt(rho_mean d_p^3 / (2 pi sigma)) over the pairs of fluids with a tension
-/// (rho_mean their mean density), and over the liquids with a tension against void.
+/// smallest sqrt(rho d_p^3 / (2 pi sigma)) over the pairs of fluids with a tension, and over
+/// the liquids with a tension against void. Brackbill et al. (1992) take rho as the mean
+/// density of the pair; with the gas as particles the light phase's density is the one that
+/// holds: on the 2D bubble (air/water, d_p = 1 mm) the mean gives 1.05e-3 s, and the run
+/// blows up at dt = 2e-4 s but not at 1e-4 s; the light density gives 5.1e-5 s (x 1.5, the
+/// default factor: 7.7e-5 s).
 pub fn capillary_time(case: &Case) -> f64 {
     if case.surface_tension.model == "none" {
         return f64::INFINITY;
@@ -37,7 +41,7 @@ pub fn capillary_time(case: &Case) -> f64 {
     for a in 0..f.len() {
         t = t.min(limit(f[a].density, f[a].surface_tension));
         for b in a + 1..f.len() {
-            let rho = 0.5 * (f[a].density + f[b].density);
+            let rho = f[a].density.min(f[b].density);
             t = t.min(limit(rho, case.pair_tension(a, b)));
         }
     }

@@ -247,3 +247,29 @@ fn too_many_ranks_for_the_domain_is_a_clear_error() {
     assert!(text.contains("Run on at most"), "{text}");
     assert!(!out.exists(), "output written before the error");
 }
+
+#[test]
+fn three_fluids_with_csf_on_two_ranks_match_one_rank() {
+    // Water, oil, bubble and air: ghost normals of the CSF, per-fluid walls.
+    compare_with(
+        "bubble_water_oil.toml",
+        "equiv_bwo",
+        2,
+        30,
+        0.004,
+        &["particles.spacing=0.004"],
+    );
+}
+
+#[test]
+fn potential_tension_on_two_ranks_matches_one_rank() {
+    // Ghost band weights and tensions of the potential model.
+    compare_with(
+        "bubble_water.toml",
+        "equiv_bw_potential",
+        2,
+        30,
+        0.004,
+        &["particles.spacing=0.004", "surface_tension.model=\"potential\""],
+    );
+}
