@@ -340,8 +340,8 @@ impl<const D: usize> Simulation<D> {
             let mut phase = vec![0usize; n];
             let mut rep: Vec<usize> = Vec::new();
             let mut gas_phase = None;
-            for f in 0..n {
-                phase[f] = if phases.gas[f] {
+            for (f, ph) in phase.iter_mut().enumerate() {
+                *ph = if phases.gas[f] {
                     *gas_phase.get_or_insert_with(|| {
                         rep.push(f);
                         rep.len() - 1
@@ -683,59 +683,75 @@ impl<const D: usize> Simulation<D> {
             memory_bytes: (bytes_per_particle::<D>(nb) * n as f64) as usize,
             fluid_names: self.case.fluids.iter().map(|f| f.name.clone()).collect(),
             particle_volume: self.volume,
-            tension: self.csf.as_ref().map(|c| {
-                let ph = &self.phases;
-                let mut pairs = Vec::new();
-                for a in 0..ph.len() {
-                    for b in a + 1..ph.len() {
-                        pairs.push((ph.names[a].clone(), ph.names[b].clone(), ph.pair_tension(a, b), 0.0));
+            tension: self
+                .csf
+                .as_ref()
+                .map(|c| {
+                    let ph = &self.phases;
+                    let mut pairs = Vec::new();
+                    for a in 0..ph.len() {
+                        for b in a + 1..ph.len() {
+                            pairs.push((
+                                ph.names[a].clone(),
+                                ph.names[b].clone(),
+                                ph.pair_tension(a, b),
+                                0.0,
+                            ));
+                        }
                     }
-                }
-                TensionReport {
-                    model: "csf",
-                    energies: c
-                        .energies
-                        .iter()
-                        .map(|&(a, e)| {
-                            let names: Vec<&str> = (0..ph.len())
-                                .filter(|&f| c.phase[f] == a)
-                                .map(|f| ph.names[f].as_str())
-                                .collect();
-                            (names.join(" + "), e)
-                        })
-                        .collect(),
-                    n_b: 0.0,
-                    n_1: 0.0,
-                    band_sum: 0.0,
-                    pairs,
-                }
-            }).or_else(|| self.tension.as_ref().map(|t| {
-                let ph = &self.phases;
-                let mut pairs = Vec::new();
-                for a in 0..ph.len() {
-                    for b in a..ph.len() {
-                        let sigma = if a == b {
-                            if ph.gas[a] {
-                                0.0
-                            } else {
-                                self.case.fluids[a].surface_tension
+                    TensionReport {
+                        model: "csf",
+                        energies: c
+                            .energies
+                            .iter()
+                            .map(|&(a, e)| {
+                                let names: Vec<&str> = (0..ph.len())
+                                    .filter(|&f| c.phase[f] == a)
+                                    .map(|f| ph.names[f].as_str())
+                                    .collect();
+                                (names.join(" + "), e)
+                            })
+                            .collect(),
+                        n_b: 0.0,
+                        n_1: 0.0,
+                        band_sum: 0.0,
+                        pairs,
+                    }
+                })
+                .or_else(|| {
+                    self.tension.as_ref().map(|t| {
+                        let ph = &self.phases;
+                        let mut pairs = Vec::new();
+                        for a in 0..ph.len() {
+                            for b in a..ph.len() {
+                                let sigma = if a == b {
+                                    if ph.gas[a] {
+                                        0.0
+                                    } else {
+                                        self.case.fluids[a].surface_tension
+                                    }
+                                } else {
+                                    ph.pair_tension(a, b)
+                                };
+                                let share = if a == b { sigma } else { t.share(a, b) };
+                                pairs.push((
+                                    ph.names[a].clone(),
+                                    ph.names[b].clone(),
+                                    sigma,
+                                    share,
+                                ));
                             }
-                        } else {
-                            ph.pair_tension(a, b)
-                        };
-                        let share = if a == b { sigma } else { t.share(a, b) };
-                        pairs.push((ph.names[a].clone(), ph.names[b].clone(), sigma, share));
-                    }
-                }
-                TensionReport {
-                    model: "potential",
-                    energies: Vec::new(),
-                    n_b: t.n_b,
-                    n_1: t.band.n_1,
-                    band_sum: t.band.sum,
-                    pairs,
-                }
-            })),
+                        }
+                        TensionReport {
+                            model: "potential",
+                            energies: Vec::new(),
+                            n_b: t.n_b,
+                            n_1: t.band.n_1,
+                            band_sum: t.band.sum,
+                            pairs,
+                        }
+                    })
+                }),
         }
     }
 

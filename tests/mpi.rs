@@ -270,6 +270,9 @@ fn potential_tension_on_two_ranks_matches_one_rank() {
         2,
         30,
         0.004,
-        &["particles.spacing=0.004", "surface_tension.model=\"potential\""],
+        &[
+            "particles.spacing=0.004",
+            "surface_tension.model=\"potential\"",
+        ],
     );
 }

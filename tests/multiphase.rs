@@ -8,7 +8,10 @@ use common::*;
 use std::process::Command;
 
 fn mpsflow(args: &[&str]) -> (bool, String) {
-    let o = Command::new(bin()).args(args).output().expect("run mpsflow");
+    let o = Command::new(bin())
+        .args(args)
+        .output()
+        .expect("run mpsflow");
     let text = format!(
         "{}{}",
         String::from_utf8_lossy(&o.stdout),
@@ -63,7 +66,10 @@ fn bad_fluids_and_interfaces_are_clear_errors() {
             &["fluid.0.surface_tension=-1"],
             "`fluid[0].surface_tension` must be a tension >= 0 in N/m",
         ),
-        (&["surface_tension.model=\"magic\""], "unknown model \"magic\""),
+        (
+            &["surface_tension.model=\"magic\""],
+            "unknown model \"magic\"",
+        ),
     ];
     for (sets, msg) in cases {
         let (ok, text) = check("bubble_water_oil.toml", sets);
@@ -73,10 +79,16 @@ fn bad_fluids_and_interfaces_are_clear_errors() {
     // CSF needs the other side as particles.
     let (ok, text) = check(
         "hydrostatic_2d.toml",
-        &["fluid.0.surface_tension=0.07", "surface_tension.model=\"csf\""],
+        &[
+            "fluid.0.surface_tension=0.07",
+            "surface_tension.model=\"csf\"",
+        ],
     );
     assert!(!ok);
-    assert!(text.contains("\"csf\" needs the fluid on the other side"), "{text}");
+    assert!(
+        text.contains("\"csf\" needs the fluid on the other side"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -112,7 +124,12 @@ fn seed_case_statistics_follow_the_bubble_and_the_interfaces() {
     assert!(s["area_ratio_oil_bubble"][0].is_nan());
     // The released bubble accelerates upwards (buoyancy).
     let z = &s["bubble_centroid_z"];
-    assert!(z[n - 1] > z[0] + 1e-4, "bubble did not rise: {} -> {}", z[0], z[n - 1]);
+    assert!(
+        z[n - 1] > z[0] + 1e-4,
+        "bubble did not rise: {} -> {}",
+        z[0],
+        z[n - 1]
+    );
     assert!(s["bubble_rise_velocity"][n - 1] > 0.02);
     // A 7.31e-6 m^3 bubble (R = 12.04 mm): width and height 2R within one spacing.
     for col in ["bubble_width", "bubble_height"] {
@@ -177,12 +194,18 @@ fn laplace_jump(out: &std::path::Path, t0: f64) -> (f64, f64) {
             c[1] += s.position[i * d + 1] / water.len() as f64;
         }
         r_eff = (water.len() as f64 * 3f64.sqrt() / 2.0 * 1e-6 / std::f64::consts::PI).sqrt();
-        let r = |i: usize| ((s.position[i * d] - c[0]).powi(2) + (s.position[i * d + 1] - c[1]).powi(2)).sqrt();
+        let r = |i: usize| {
+            ((s.position[i * d] - c[0]).powi(2) + (s.position[i * d + 1] - c[1]).powi(2)).sqrt()
+        };
         let median = |mut v: Vec<f64>| {
             v.sort_by(|a, b| a.total_cmp(b));
             v[v.len() / 2]
         };
-        let inside: Vec<f64> = water.iter().filter(|&&i| r(i) < 0.5 * r_eff).map(|&i| s.pressure[i]).collect();
+        let inside: Vec<f64> = water
+            .iter()
+            .filter(|&&i| r(i) < 0.5 * r_eff)
+            .map(|&i| s.pressure[i])
+            .collect();
         let outside: Vec<f64> = (0..s.id.len())
             .filter(|&i| s.fluid[i] == 0 && r(i) > 1.3 * r_eff)
             .map(|i| s.pressure[i])
@@ -216,5 +239,8 @@ fn laplace_2d_within_5_percent() {
     run_case("laplace_2d.toml", &out, &[]);
     let (dp, r) = laplace_jump(&out, 0.1);
     let reference = 0.072 / r;
-    assert!((dp / reference - 1.0).abs() < 0.05, "{dp} Pa against {reference} Pa");
+    assert!(
+        (dp / reference - 1.0).abs() < 0.05,
+        "{dp} Pa against {reference} Pa"
+    );
 }
