@@ -163,6 +163,9 @@ pub struct Region {
     pub center: Option<Vec<f64>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub radius: Option<f64>,
+    /// Semi-axes of an ellipsoid [m], one per axis.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radii: Option<Vec<f64>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub height: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -419,6 +422,11 @@ pub enum Shape {
         center: Vec<f64>,
         radius: f64,
     },
+    /// Axis-aligned semi-axes.
+    Ellipsoid {
+        center: Vec<f64>,
+        radii: Vec<f64>,
+    },
     /// Axis along the vertical; `center` is the centre of the base.
     Cylinder {
         center: Vec<f64>,
@@ -439,6 +447,12 @@ impl Shape {
             Shape::Box { lo, hi } => (0..d).all(|k| x[k] >= lo[k] && x[k] <= hi[k]),
             Shape::Sphere { center, radius } => {
                 (0..d).map(|k| (x[k] - center[k]).powi(2)).sum::<f64>() <= radius * radius
+            }
+            Shape::Ellipsoid { center, radii } => {
+                (0..d)
+                    .map(|k| ((x[k] - center[k]) / radii[k]).powi(2))
+                    .sum::<f64>()
+                    <= 1.0
             }
             Shape::Cylinder {
                 center,
@@ -466,6 +480,10 @@ impl Shape {
             Shape::Sphere { center, radius } => (
                 (0..d).map(|k| (center[k] - radius).max(dlo[k])).collect(),
                 (0..d).map(|k| (center[k] + radius).min(dhi[k])).collect(),
+            ),
+            Shape::Ellipsoid { center, radii } => (
+                (0..d).map(|k| (center[k] - radii[k]).max(dlo[k])).collect(),
+                (0..d).map(|k| (center[k] + radii[k]).min(dhi[k])).collect(),
             ),
             Shape::Cylinder {
                 center,
@@ -641,13 +659,14 @@ impl Case {
         let allowed: &[&str] = match r.shape.as_str() {
             "box" => &["lo", "hi"],
             "sphere" => &["center", "radius"],
+            "ellipsoid" => &["center", "radii"],
             "cylinder" => &["center", "radius", "height"],
             "half_space" => &["point", "normal"],
             other => {
                 return Err(CaseError::Invalid {
                     key: format!("{key}.shape"),
                     msg: format!(
-                        "unknown shape \"{other}\"; use \"box\", \"sphere\", \"cylinder\" or \"half_space\""
+                        "unknown shape \"{other}\"; use \"box\", \"sphere\", \"ellipsoid\", \"cylinder\" or \"half_space\""
                     ),
                 })
             }
@@ -657,6 +676,7 @@ impl Case {
             ("hi", r.hi.is_some()),
             ("center", r.center.is_some()),
             ("radius", r.radius.is_some()),
+            ("radii", r.radii.is_some()),
             ("height", r.height.is_some()),
             ("point", r.point.is_some()),
             ("normal", r.normal.is_some()),
@@ -689,6 +709,19 @@ impl Case {
                 center: vec_of(&r.center, "center")?,
                 radius: pos(r.radius, "radius")?,
             },
+            "ellipsoid" => {
+                let radii = vec_of(&r.radii, "radii")?;
+                if radii.iter().any(|&x| x <= 0.0) {
+                    return Err(CaseError::Invalid {
+                        key: format!("{key}.radii"),
+                        msg: format!("must all be positive lengths in m, got {radii:?}"),
+                    });
+                }
+                Shape::Ellipsoid {
+                    center: vec_of(&r.center, "center")?,
+                    radii,
+                }
+            }
             "cylinder" => Shape::Cylinder {
                 center: vec_of(&r.center, "center")?,
                 radius: pos(r.radius, "radius")?,

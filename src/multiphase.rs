@@ -94,18 +94,21 @@ pub fn smoothed_density<const D: usize>(
     list: &NeighborList,
     re: f64,
 ) -> f64 {
+    // rho0_i + sum (rho0_j - rho0_i) w / sum w: the same value, but exactly rho0_i (not
+    // to within rounding) where every neighbour is of i's fluid.
+    let r = rho0[i];
     let mut num = 0.0;
     let mut den = 0.0;
     list.for_each_within(i, pos, re, |j, _, _, w| {
         if kind[j] == Kind::Fluid {
-            num += rho0[j] * w;
+            num += (rho0[j] - r) * w;
             den += w;
         }
     });
     if den > 0.0 {
-        num / den
+        r + num / den
     } else {
-        rho0[i]
+        r
     }
 }
 
@@ -140,6 +143,41 @@ pub fn interface_counts<const D: usize>(
         for (b, s) in seen.iter().enumerate() {
             if *s {
                 counts[b] += 1;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lattice::Lattice;
+    use crate::neighbor::{build_list, CellGrid};
+
+    /// A hex patch, water below y = 0 and air above: the smoothed density keeps a bulk
+    /// particle's density exactly, and lies between the two next to the interface.
+    #[test]
+    fn smoothed_density_keeps_the_bulk_exact_and_blends_the_interface() {
+        let dp = 0.001;
+        let re = 2.1 * dp;
+        let pos = Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[-0.01, -0.01], &[0.01, 0.01]);
+        let kind = vec![Kind::Fluid; pos.len()];
+        let rho0: Vec<f64> = pos
+            .iter()
+            .map(|x| if x[1] < 0.0 { 997.0 } else { 1.18 })
+            .collect();
+        let ids: Vec<u64> = (0..pos.len() as u64).collect();
+        let grid = CellGrid::build(&pos, &ids, re);
+        let mut list = NeighborList::default();
+        build_list(&pos, pos.len(), re, &grid, &mut list, |_| true);
+        let interior = |x: &Vector<2>| x[0].abs() < 0.006;
+        for (i, x) in pos.iter().enumerate().filter(|(_, x)| interior(x)) {
+            let r = smoothed_density(i, &pos, &kind, &rho0, &list, re);
+            if x[1] < -re - 0.006 || (x[1] > re && x[1] < 0.006) {
+                assert_eq!(r, rho0[i], "bulk particle at {x:?}");
+            }
+            if x[1].abs() < 0.5 * dp {
+                assert!(r > 1.18 && r < 997.0, "interface particle at {x:?}: {r}");
             }
         }
     }
