@@ -1,6 +1,6 @@
 """Period of the mode-2 oscillation of a droplet run (cases/oscillating_2d.toml): the
 difference of the water's extents along x and along the vertical over the snapshots, its
-period from the times of its successive extrema, against Rayleigh/Lamb's
+period from a damped-cosine least-squares fit, against Rayleigh/Lamb's
 omega^2 = 6 sigma / (R^3 (rho_in + rho_out)) (2D).
 
 usage: python3 scripts/oscillation.py RUN_DIR
@@ -32,16 +32,21 @@ R = math.sqrt(n * dp * dp * math.sqrt(3) / 2 / math.pi)
 omega = math.sqrt(6 * w["surface_tension"] / (R ** 3 * (w["density"] + air["density"])))
 ref = 2 * math.pi / omega
 a = np.array(a)
-# Extrema of the (smoothed) amplitude.
-k = 3
-s = np.convolve(a, np.ones(k) / k, mode="same")
-ext = [i for i in range(k, len(s) - k) if (s[i] - s[i - 1]) * (s[i + 1] - s[i]) < 0]
-te = [t[i] for i in ext]
-half = np.diff(te)
-print(f"R = {R * 1e3:.2f} mm, extrema at t = {', '.join(f'{x:.3f}' for x in te)} s")
-if len(half) >= 1:
-    period = 2 * float(np.mean(half))
-    print(f"period {period:.4f} s (from {len(half)} half periods), Rayleigh {ref:.4f} s, "
-          f"error {100 * (period / ref - 1):+.1f}%; amplitude {a[0] * 1e3:.2f} mm at t = 0")
-else:
-    print(f"no full half period found; Rayleigh {ref:.4f} s")
+t = np.array(t)
+# Least-squares fit of c + e^(-d t) (p cos(w t) + q sin(w t)) over a grid of w and d: the
+# period is 2 pi / w of the best fit (robust to the particle noise of the extents).
+best = None
+for w_ in np.linspace(0.3 * omega, 3.0 * omega, 1000):
+    for d_ in np.linspace(0.0, 5.0, 26):
+        e = np.exp(-d_ * t)
+        m = np.stack([np.ones_like(t), e * np.cos(w_ * t), e * np.sin(w_ * t)], axis=1)
+        coef, res, *_ = np.linalg.lstsq(m, a, rcond=None)
+        r = float(np.sum((m @ coef - a) ** 2))
+        if best is None or r < best[0]:
+            best = (r, w_, d_, coef)
+_, w_fit, d_fit, coef = best
+period = 2 * math.pi / w_fit
+rms = math.sqrt(best[0] / len(t))
+print(f"R = {R * 1e3:.2f} mm, amplitude {a[0] * 1e3:.2f} mm at t = 0, fit over {t[-1]:.2f} s: "
+      f"period {period:.4f} s, Rayleigh {ref:.4f} s, error {100 * (period / ref - 1):+.1f}%, "
+      f"decay rate {d_fit:.2f} 1/s, fit residual {rms * 1e3:.2f} mm")

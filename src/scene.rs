@@ -70,6 +70,22 @@ impl<const D: usize> Scene<D> {
             }
         }
         let sites = lattice.sites_in_box::<D>(dp, lo, &ext_lo, &ext_hi);
+        // Dummies reach r_e beyond the deepest wall layer of their face, and at least
+        // d_p / 2 + r_e behind the face.
+        let mut reach_lo = vec![0.5 * dp; D];
+        let mut reach_hi = vec![0.5 * dp; D];
+        for x in &sites {
+            for k in 0..D {
+                let below = lo[k] - x[k];
+                let above = x[k] - hi[k];
+                if below >= -tol && below < step[k] - tol {
+                    reach_lo[k] = reach_lo[k].max(below);
+                }
+                if above >= -tol && above < step[k] - tol {
+                    reach_hi[k] = reach_hi[k].max(above);
+                }
+            }
+        }
         let shapes: Vec<_> = (0..case.regions.len())
             .map(|i| case.shape(i))
             .collect::<Result<_, CaseError>>()?;
@@ -105,6 +121,10 @@ impl<const D: usize> Scene<D> {
                 } else if walled(k, high) && out >= -tol {
                     behind = true;
                     deep |= out >= step[k] - tol;
+                    let reach = if high { reach_hi[k] } else { reach_lo[k] };
+                    if out > reach + re + tol {
+                        dropped = true;
+                    }
                 } else if out > tol {
                     dropped = true;
                 }

@@ -216,7 +216,7 @@ fn laplace_jump(out: &std::path::Path, t0: f64) -> (f64, f64) {
 }
 
 /// The Laplace pressure sigma / R of a static 2D droplet (R = 10 d_p), CSF model, within
-/// the bound this version reaches: +20% (docs/validation.md). The 5% is the
+/// the bound this version reaches: +18% (docs/validation.md). The 5% is the
 /// ignored test below.
 #[test]
 fn laplace_2d_jump_has_the_sign_and_size_of_sigma_over_r() {
@@ -231,7 +231,7 @@ fn laplace_2d_jump_has_the_sign_and_size_of_sigma_over_r() {
     );
 }
 
-/// Known gap (docs/validation.md): +20% with CSF, -41% with the potential model.
+/// Known gap (docs/validation.md): +18% with CSF, -13% with the potential model.
 #[test]
 #[ignore]
 fn laplace_2d_within_5_percent() {
@@ -242,5 +242,71 @@ fn laplace_2d_within_5_percent() {
     assert!(
         (dp / reference - 1.0).abs() < 0.05,
         "{dp} Pa against {reference} Pa"
+    );
+}
+
+/// Mode-2 oscillation of a 2D droplet (R = 10 d_p): the period of a damped-cosine fit to
+/// the difference of its horizontal and vertical extents, within 10% of Rayleigh/Lamb's
+/// 2 pi / sqrt(6 sigma / (R^3 (rho_in + rho_out))).
+#[test]
+fn oscillating_droplet_period_within_10_percent_of_rayleigh() {
+    let out = out_dir("mp_oscillation_2d");
+    run_case("oscillating_2d.toml", &out, &["output.interval=0.005"]);
+    let snaps = snapshots(&out);
+    let mut t = Vec::new();
+    let mut a = Vec::new();
+    let mut n_water = 0;
+    for s in &snaps {
+        let d = s.dim;
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        n_water = 0;
+        for i in (0..s.id.len()).filter(|&i| s.fluid[i] == 1) {
+            n_water += 1;
+            for k in 0..2 {
+                lo[k] = lo[k].min(s.position[i * d + k]);
+                hi[k] = hi[k].max(s.position[i * d + k]);
+            }
+        }
+        t.push(s.time);
+        a.push((hi[0] - lo[0]) - (hi[1] - lo[1]));
+    }
+    let dp: f64 = 0.001;
+    let r = (n_water as f64 * 3f64.sqrt() / 2.0 * dp * dp / std::f64::consts::PI).sqrt();
+    let omega = (6.0 * 0.072 / (r.powi(3) * (997.0 + 1.18))).sqrt();
+    let reference = 2.0 * std::f64::consts::PI / omega;
+    let mut best = (f64::INFINITY, 0.0);
+    for kw in 0..600 {
+        let w = omega * (0.3 + 2.7 * kw as f64 / 600.0);
+        for kd in 0..26 {
+            let dec = 0.2 * kd as f64;
+            let basis = |ti: f64| {
+                let e = (-dec * ti).exp();
+                nalgebra::Vector3::new(1.0, e * (w * ti).cos(), e * (w * ti).sin())
+            };
+            let mut m = nalgebra::Matrix3::<f64>::zeros();
+            let mut b = nalgebra::Vector3::<f64>::zeros();
+            for (&ti, &ai) in t.iter().zip(&a) {
+                let f = basis(ti);
+                m += f * f.transpose();
+                b += f * ai;
+            }
+            let Some(c) = m.try_inverse().map(|mi| mi * b) else {
+                continue;
+            };
+            let res: f64 = t
+                .iter()
+                .zip(&a)
+                .map(|(&ti, &ai)| (basis(ti).dot(&c) - ai).powi(2))
+                .sum();
+            if res < best.0 {
+                best = (res, w);
+            }
+        }
+    }
+    let period = 2.0 * std::f64::consts::PI / best.1;
+    eprintln!("oscillating droplet: period {period:.4} s, Rayleigh {reference:.4} s");
+    assert!(
+        (period / reference - 1.0).abs() < 0.10,
+        "period {period} s against {reference} s"
     );
 }

@@ -109,12 +109,14 @@ impl PressureGradient {
         let mut a_stab = Vector::<D>::zeros();
         let mut m = Matrix::<D>::zeros();
         let mut near_surface = surface[i];
-        let inv_rho = 1.0 / rho[i];
+        // 1 / rho_i, written as beta_ii so that one fluid gives the single-phase operator
+        // bit for bit.
+        let beta_ii = 2.0 / (rho[i] + rho[i]);
         list.for_each_within(i, pos, re, |j, rij, r2, w| {
             let beta = super::beta(rho[i], rho[j], false, kind[j] == Kind::Wall);
             let f = beta * w / r2;
             a += rij * (f * (pres[j] - pres[i]));
-            a_stab += rij * (w / r2 * inv_rho);
+            a_stab += rij * (beta_ii * w / r2);
             if self.correction {
                 m += rij * rij.transpose() * (w / r2);
                 near_surface |= surface[j];
