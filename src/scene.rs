@@ -269,7 +269,17 @@ mod tests {
     #[test]
     fn region_shapes_fill_their_volume() {
         let pi = std::f64::consts::PI;
-        let cases: [(&str, usize, f64); 6] = [
+        let cases: [(&str, usize, f64); 8] = [
+            (
+                "shape = \"ellipsoid\"\ncenter = [0.5, 0.5]\nradii = [0.35, 0.2]",
+                2,
+                pi * 0.35 * 0.2,
+            ),
+            (
+                "shape = \"ellipsoid\"\ncenter = [0.5, 0.5, 0.5]\nradii = [0.3, 0.2, 0.25]",
+                3,
+                4.0 / 3.0 * pi * 0.3 * 0.2 * 0.25,
+            ),
             ("shape = \"box\"\nlo = [0.2, 0.1]\nhi = [0.6, 0.5]", 2, 0.16),
             (
                 "shape = \"sphere\"\ncenter = [0.5, 0.5]\nradius = 0.3",
