@@ -81,8 +81,8 @@ pub struct Physics {
     #[serde(default)]
     pub gravity: Vec<f64>,
     /// Smoothed density (seed eq. 2, Shepard form) where fluids of different density meet.
-    /// Has no effect (and no cost) when all fluids share one density. Off by default: on
-    /// the 2D bubble it made the run blow up (docs/validation.md).
+    /// Has no effect (and no cost) when all fluids share one density. Off by default: on,
+    /// cases/bubble_2d.toml blows up (docs/method.md).
     #[serde(default)]
     pub density_smoothing: bool,
 }

@@ -10,7 +10,7 @@
 //! `physics.density_smoothing`. Wall particles always take it when the fluids' densities
 //! differ: the pairwise PPE coefficient 2 / (rho_i + rho_j) between a gas particle and a
 //! wall of the first fluid's density would be 1000x too small, the wall would not hold the
-//! gas back, and gas particles pass through walls (measured on bubble_water). A particle
+//! gas back, and gas particles pass through walls (seen on bubble_water). A particle
 //! without fluid neighbours keeps rho0.
 
 use crate::config::Case;

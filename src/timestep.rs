@@ -21,9 +21,9 @@ pub struct DtLimits {
 /// smallest sqrt(rho d_p^3 / (2 pi sigma)) over the pairs of fluids with a tension, and over
 /// the liquids with a tension against void. Brackbill et al. (1992) take rho as the mean
 /// density of the pair; with the gas as particles the light phase's density is the one that
-/// holds: on the 2D bubble (air/water, d_p = 1 mm) the mean gives 1.05e-3 s, and the run
-/// blows up at dt = 2e-4 s but not at 1e-4 s; the light density gives 5.1e-5 s (x 1.5, the
-/// default factor: 7.7e-5 s).
+/// holds: on cases/bubble_2d.toml (air/water, d_p = 1 mm) the mean gives 1.05e-3 s, and the
+/// run blows up at dt = 2e-4 s but not at 1e-4 s; the light density gives 5.1e-5 s (x 1.5,
+/// the default factor: 7.7e-5 s).
 pub fn capillary_time(case: &Case) -> f64 {
     if case.surface_tension.model == "none" {
         return f64::INFINITY;
