@@ -238,8 +238,8 @@ pub struct Simulation<const D: usize> {
     /// Every face is walled or periodic: without void inside, the PPE has no Dirichlet row
     /// and fixes the pressure only up to a constant.
     closed_domain: bool,
-    /// This step's PPE had no Dirichlet row (see `project_rhs`).
-    ppe_pure_neumann: bool,
+    /// This step's PPE had no Dirichlet row (see `project_rhs`): its global row count.
+    ppe_pure_neumann: Option<u64>,
     /// The free-surface judgement is on (`pressure.free_surface`).
     free_surface: bool,
     nd: Vec<f64>,
@@ -435,7 +435,7 @@ impl<const D: usize> Simulation<D> {
             sigma: Vec::new(),
             area0: Vec::new(),
             closed_domain: false,
-            ppe_pure_neumann: false,
+            ppe_pure_neumann: None,
             free_surface: true,
             nd: vec![0.0; n],
             count: vec![0; n],
@@ -1055,9 +1055,11 @@ impl<const D: usize> Simulation<D> {
                 div: &self.div,
             };
             self.ppe.assemble(&inp, n_owned, &self.list, &prm);
-            if self.closed_domain && prm.alpha == 0.0 {
-                self.ppe_pure_neumann = self.project_rhs(comm);
-            }
+            self.ppe_pure_neumann = if self.closed_domain && prm.alpha == 0.0 {
+                self.project_rhs(comm)
+            } else {
+                None
+            };
             // Warm start: last pressures of the unknowns, then of the ghost unknowns.
             let (pres, po, row_of) = (&self.p.pressure, &self.ppe.particle_of, &self.ppe.row_of);
             self.x.clear();
@@ -1117,8 +1119,8 @@ impl<const D: usize> Simulation<D> {
                 },
             )
         });
-        if self.ppe_pure_neumann {
-            timers.time(Phase::Cg, || self.zero_mean_solution(comm));
+        if let Some(total_rows) = self.ppe_pure_neumann {
+            timers.time(Phase::Cg, || self.zero_mean_solution(comm, total_rows));
         }
         timers.transfer(Phase::Cg, Phase::Halo, st.refresh_seconds);
         self.cg_iter_sum += st.iterations as u64;
@@ -1218,8 +1220,8 @@ impl<const D: usize> Simulation<D> {
     /// In a closed domain without void, no PPE row is Dirichlet and the matrix is singular
     /// (constants are its null space): the system is made consistent by removing the mean
     /// of the right-hand side, so CG converges to a solution fixed up to a constant.
-    /// Returns whether that was needed. Collective (reproducible sums).
-    fn project_rhs(&mut self, comm: &Comm) -> bool {
+    /// Returns the global row count where that was needed. Collective (reproducible sums).
+    fn project_rhs(&mut self, comm: &Comm) -> Option<u64> {
         let n_owned = self.p.n_owned;
         let (kind, surface) = (&self.p.kind, &self.surface);
         let dirichlet = (0..n_owned)
@@ -1227,24 +1229,23 @@ impl<const D: usize> Simulation<D> {
             .count() as u64;
         let rows = self.ppe.matrix.nrows();
         let [dirichlet, total_rows] = comm.sum_u64s(&[dirichlet, rows as u64])[..] else {
-            return false;
+            return None;
         };
         if dirichlet > 0 || total_rows == 0 {
-            return false;
+            return None;
         }
         let rhs = &mut self.ppe.rhs;
         let m = comm.max(rhs.iter().fold(0.0f64, |a, &b| a.max(b.abs())));
         let [sum] = pressure::fixed::exact_sums(rows, self.total, [m], comm, |i| [rhs[i]]);
         let mean = sum / total_rows as f64;
         rhs.iter_mut().for_each(|b| *b -= mean);
-        true
+        Some(total_rows)
     }
 
     /// Shifts the solution of a pure-Neumann PPE to zero mean over the unknowns (the
     /// constant is arbitrary; this keeps it from drifting). Collective.
-    fn zero_mean_solution(&mut self, comm: &Comm) {
+    fn zero_mean_solution(&mut self, comm: &Comm, total_rows: u64) {
         let rows = self.ppe.matrix.nrows();
-        let total_rows = comm.sum_u64(rows as u64);
         let x = &mut self.x;
         let m = comm.max(x[..rows].iter().fold(0.0f64, |a, &b| a.max(b.abs())));
         let [sum] = pressure::fixed::exact_sums(rows, self.total, [m], comm, |i| [x[i]]);

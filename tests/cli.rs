@@ -2,24 +2,11 @@
 
 mod common;
 use common::*;
-use std::process::Command;
 
 use mpsflow::config::Case;
 
 fn base_case() -> String {
     std::fs::read_to_string(root().join("cases/dam_break_2d.toml")).unwrap()
-}
-
-fn mpsflow(args: &[&str]) -> (bool, String) {
-    let o = Command::new(bin()).args(args).output().unwrap();
-    (
-        o.status.success(),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&o.stdout),
-            String::from_utf8_lossy(&o.stderr)
-        ),
-    )
 }
 
 #[test]

@@ -5,21 +5,6 @@
 mod common;
 use common::*;
 
-use std::process::Command;
-
-fn mpsflow(args: &[&str]) -> (bool, String) {
-    let o = Command::new(bin())
-        .args(args)
-        .output()
-        .expect("run mpsflow");
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    (o.status.success(), text)
-}
-
 fn check(case: &str, sets: &[&str]) -> (bool, String) {
     let path = root().join("cases").join(case);
     let mut args = vec!["check", path.to_str().unwrap()];

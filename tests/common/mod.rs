@@ -116,6 +116,20 @@ pub fn snapshots(out: &Path) -> Vec<Snapshot> {
     files.iter().map(|p| read_snapshot(p)).collect()
 }
 
+/// Runs the binary on one process with `args`; returns (success, stdout + stderr).
+pub fn mpsflow(args: &[&str]) -> (bool, String) {
+    let o = Command::new(bin())
+        .args(args)
+        .output()
+        .expect("cannot start mpsflow");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (o.status.success(), text)
+}
+
 /// Runs the binary under OpenMPI's mpirun with `np` ranks (oversubscribed, unbound, as root
 /// allowed); returns (success, stdout + stderr). scripts/setup installs mpirun.
 pub fn mpirun(np: usize, args: &[&str]) -> (bool, String) {
