@@ -129,6 +129,15 @@ pub struct SurfaceTensionCfg {
     /// The force's band: particles whose own-phase number density is below band * n0.
     #[serde(default = "default_band")]
     pub band: f64,
+    /// CSF curvature: "corrected" (divergence of the unit normal with the inverse moment
+    /// matrix of the band neighbours; the default) | "morris" (normalised by the weight sum,
+    /// Morris 2000). csf.rs.
+    #[serde(default = "default_curvature")]
+    pub curvature: String,
+}
+
+fn default_curvature() -> String {
+    "corrected".into()
 }
 
 fn default_band() -> f64 {
@@ -142,6 +151,7 @@ fn default_tension_model() -> String {
 impl Default for SurfaceTensionCfg {
     fn default() -> Self {
         SurfaceTensionCfg {
+            curvature: default_curvature(),
             model: default_tension_model(),
             beta: default_beta(),
             band: default_band(),
@@ -180,6 +190,10 @@ pub struct Walls {
     /// Domain faces that carry a container wall: "-x", "+x", "-y", "+y", "-z", "+z".
     #[serde(default)]
     pub faces: Vec<String>,
+    /// Walled faces with a free-slip (no tangential friction) condition instead of no slip;
+    /// each must also be listed in `faces` (walls.rs).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub slip: Vec<String>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -365,6 +379,10 @@ pub struct OutputCfg {
     /// Wall-clock seconds between progress lines.
     #[serde(default = "default_progress")]
     pub progress_interval: f64,
+    /// Simulated seconds between checkpoints (`checkpoints/ckpt_<step>.h5`, the newest two
+    /// kept, one more at the end of the run); 0: none. `mpsflow run --restart FILE`.
+    #[serde(default)]
+    pub checkpoint_interval: f64,
 }
 
 fn default_interval() -> f64 {
@@ -380,6 +398,7 @@ impl Default for OutputCfg {
             dir: None,
             interval: default_interval(),
             progress_interval: default_progress(),
+            checkpoint_interval: 0.0,
         }
     }
 }
@@ -539,7 +558,7 @@ impl Case {
     pub fn load(path: &Path, sets: &[String]) -> Result<Case, CaseError> {
         let text = std::fs::read_to_string(path).map_err(|e| CaseError::Read {
             path: path.display().to_string(),
-            source: e,
+            cause: e,
         })?;
         Case::from_str_with(&text, sets)
     }
@@ -585,9 +604,30 @@ impl Case {
     }
 
     pub fn faces(&self) -> Result<Vec<Face>, CaseError> {
+        self.parse_faces(&self.walls.faces, "walls.faces")
+    }
+
+    /// The walled faces with free slip (`walls.slip`, a subset of `walls.faces`).
+    pub fn slip_faces(&self) -> Result<Vec<Face>, CaseError> {
+        let slip = self.parse_faces(&self.walls.slip, "walls.slip")?;
+        let faces = self.faces()?;
+        for (f, name) in slip.iter().zip(&self.walls.slip) {
+            if !faces.contains(f) {
+                return Err(CaseError::Invalid {
+                    key: "walls.slip".into(),
+                    msg: format!(
+                        "face \"{name}\" has no wall; add it to walls.faces or remove it from walls.slip"
+                    ),
+                });
+            }
+        }
+        Ok(slip)
+    }
+
+    fn parse_faces(&self, list: &[String], key: &str) -> Result<Vec<Face>, CaseError> {
         let names = axis_names(self.dim);
         let mut out: Vec<Face> = Vec::new();
-        for f in &self.walls.faces {
+        for f in list {
             let (sign, ax) = f.split_at(f.len().min(1));
             let axis = names.iter().position(|n| *n == ax);
             let high = match sign {
@@ -600,7 +640,7 @@ impl Case {
                     let face = Face { axis, high };
                     if out.contains(&face) {
                         return Err(CaseError::Invalid {
-                            key: "walls.faces".into(),
+                            key: key.into(),
                             msg: format!("face \"{f}\" is listed twice"),
                         });
                     }
@@ -612,7 +652,7 @@ impl Case {
                         .flat_map(|n| [format!("\"-{n}\""), format!("\"+{n}\"")])
                         .collect();
                     return Err(CaseError::Invalid {
-                        key: "walls.faces".into(),
+                        key: key.into(),
                         msg: format!(
                             "unknown face \"{f}\" for a {}D case; valid faces are {}",
                             self.dim,
@@ -898,6 +938,7 @@ impl Case {
             }
         }
         self.faces()?;
+        self.slip_faces()?;
         let t = &self.time;
         let pos = |key: &str, x: f64| -> Result<(), CaseError> {
             if x > 0.0 && x.is_finite() {
@@ -1013,6 +1054,15 @@ impl Case {
                 format!("must be >= 0 s, got {}", o.interval),
             ));
         }
+        if !(o.checkpoint_interval >= 0.0 && o.checkpoint_interval.is_finite()) {
+            return Err(inv(
+                "output.checkpoint_interval",
+                format!(
+                    "must be >= 0 s (0: no checkpoints), got {}",
+                    o.checkpoint_interval
+                ),
+            ));
+        }
         if !(o.progress_interval >= 0.0 && o.progress_interval.is_finite()) {
             return Err(inv(
                 "output.progress_interval",
@@ -1054,6 +1104,15 @@ impl Case {
                 format!(
                     "unknown model \"{}\"; available: \"potential\", \"csf\", \"none\"",
                     st.model
+                ),
+            ));
+        }
+        if !["corrected", "morris"].contains(&st.curvature.as_str()) {
+            return Err(inv(
+                "surface_tension.curvature".into(),
+                format!(
+                    "unknown curvature \"{}\"; available: \"corrected\", \"morris\"",
+                    st.curvature
                 ),
             ));
         }

@@ -38,6 +38,33 @@ pub struct Csf {
     pub l0: f64,
     pub re: f64,
     pub n0: f64,
+    /// The curvature estimate (`surface_tension.curvature`).
+    pub curvature: Curvature,
+}
+
+/// How the CSF curvature -div(m) of the unit normal m is estimated from the band neighbours
+/// j' (those with a reliable normal).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Curvature {
+    /// -(d / sum w) sum (m_j - m_i) . r_ij w / r^2 (Morris 2000). The normalisation assumes
+    /// neighbours in every direction; the band is a strip along the interface, so this
+    /// overestimates the curvature of a circle of R = 10 d_p by about 22%.
+    Morris,
+    /// -trace(G), G = [sum (m_j - m_i) (x) r_ij w / r^2] [sum r_ij (x) r_ij w / r^2]^-1: the
+    /// gradient of m exact for a linear field on any neighbour set (the moment matrix of
+    /// Khayyer & Gotoh's gradient correction over the band neighbours). Falls back to
+    /// Morris where the moment matrix is singular.
+    Corrected,
+}
+
+impl Curvature {
+    pub fn from_name(name: &str) -> Curvature {
+        if name == "morris" {
+            Curvature::Morris
+        } else {
+            Curvature::Corrected
+        }
+    }
 }
 
 /// Per-fluid surface energies sigma' with sigma'_a + sigma'_b = sigma_ab for every pair
@@ -132,6 +159,9 @@ impl Csf {
         let mut div = 0.0;
         let mut wsum = 0.0;
         let (mut rho_o, mut w_o) = (0.0, 0.0);
+        let corrected = self.curvature == Curvature::Corrected;
+        let mut grad = nalgebra::SMatrix::<f64, D, D>::zeros();
+        let mut moment = nalgebra::SMatrix::<f64, D, D>::zeros();
         list.for_each_within(i, pos, self.re, |j, rij, r2, w| {
             if kind[j] != Kind::Fluid {
                 return;
@@ -145,13 +175,24 @@ impl Csf {
                 return;
             }
             let mj = nj / nj.norm();
-            div += (mj - mi).dot(&rij) * w / r2;
+            let dm = mj - mi;
+            let s = w / r2;
+            div += dm.dot(&rij) * s;
             wsum += w;
+            if corrected {
+                grad += dm * rij.transpose() * s;
+                moment += rij * rij.transpose() * s;
+            }
         });
         if wsum == 0.0 {
             return Vector::<D>::zeros();
         }
-        let kappa = -(D as f64) * div / wsum;
+        let morris = -(D as f64) * div / wsum;
+        let kappa = if corrected {
+            corrected_curvature(&grad, &moment).unwrap_or(morris)
+        } else {
+            morris
+        };
         let rho_m = if own {
             if w_o == 0.0 {
                 return Vector::<D>::zeros();
@@ -164,9 +205,112 @@ impl Csf {
     }
 }
 
+/// -trace(G M^-1), None where the moment matrix M is too close to singular (the trace of
+/// M^-1, at least 1 / lambda_min, above 1e3 / the mean eigenvalue of M).
+#[inline(always)]
+fn corrected_curvature<const D: usize>(
+    grad: &nalgebra::SMatrix<f64, D, D>,
+    moment: &nalgebra::SMatrix<f64, D, D>,
+) -> Option<f64> {
+    let scale = moment.trace() / D as f64;
+    if scale.is_nan() || scale <= 0.0 {
+        return None;
+    }
+    let inv = moment.try_inverse()?;
+    let t = inv.trace();
+    if !(t > 0.0 && t * scale < 1e3) {
+        return None;
+    }
+    Some(-(grad * inv).trace())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lattice::Lattice;
+    use crate::neighbor::{build_list, CellGrid};
+
+    /// Mean kappa R over the particles with a reliable normal, weighted by |n| (as the force
+    /// is), for a water disk of R = 10 d_p on the hex lattice in air.
+    fn disk_curvature(curvature: Curvature, side: i32, centre: Vector<2>) -> f64 {
+        let dp = 0.001;
+        let re = 2.1 * dp;
+        let r_disk = 0.01;
+        let pos = Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[-0.02, -0.02], &[0.02, 0.02]);
+        let kind = vec![Kind::Fluid; pos.len()];
+        let fluid: Vec<i32> = pos
+            .iter()
+            .map(|x| ((x - centre).norm() < r_disk) as i32)
+            .collect();
+        let ids: Vec<u64> = (0..pos.len() as u64).collect();
+        let grid = CellGrid::build(&pos, &ids, re);
+        let mut list = NeighborList::default();
+        build_list(&pos, pos.len(), re, &grid, &mut list, |_| true);
+        let csf = Csf {
+            phase: vec![0, 1],
+            phase_density: vec![1.18, 997.0],
+            energies: vec![(1, 0.072)],
+            l0: dp,
+            re,
+            n0: crate::lattice::LatticeConstants::compute::<2>(Lattice::Hex, dp, re).n0,
+            curvature,
+        };
+        let normals: Vec<Vector<2>> = (0..pos.len())
+            .map(|i| csf.normal(1, i, &pos, &kind, &fluid, &list))
+            .collect();
+        let density = [1.18, 997.0];
+        // The radius of the discrete disk, from its area.
+        let inside = fluid.iter().filter(|&&f| f == 1).count() as f64;
+        let r_disk = (inside * dp * dp * 3f64.sqrt() / 2.0 / std::f64::consts::PI).sqrt();
+        let (mut sum, mut wsum) = (0.0, 0.0);
+        for i in 0..pos.len() {
+            if !csf.reliable(&normals[i]) || (side >= 0 && fluid[i] != side) {
+                continue;
+            }
+            let a = csf.acceleration(1, 1.0, i, &pos, &kind, &fluid, &normals, &density, &list);
+            // a = kappa n / rho_m: recover kappa along n.
+            let rho_m = 0.5 * (997.0 + 1.18);
+            let n = normals[i];
+            let kappa = a.dot(&n) * rho_m / n.norm_squared();
+            sum += kappa * r_disk * n.norm();
+            wsum += n.norm();
+        }
+        sum / wsum
+    }
+
+    #[test]
+    fn corrected_curvature_of_a_disk_is_one_over_r() {
+        // Averaged over four placements of the disk on the lattice.
+        let centres = [(0.0, 0.0), (0.3, 0.2), (0.5, 0.43), (0.1, 0.6)];
+        let mean = |c: Curvature, side: i32| {
+            centres
+                .iter()
+                .map(|&(x, y)| disk_curvature(c, side, Vector::<2>::new(x, y) * 0.001))
+                .sum::<f64>()
+                / centres.len() as f64
+        };
+        let corrected = mean(Curvature::Corrected, -1);
+        let morris = mean(Curvature::Morris, -1);
+        eprintln!(
+            "kappa R of a disk of 10 d_p: corrected {corrected:.4} (air side {:.4}, water side \
+             {:.4}), Morris {morris:.4}",
+            mean(Curvature::Corrected, 0),
+            mean(Curvature::Corrected, 1)
+        );
+        // The density-scaled force sits on the water side: there the estimate is within 3%;
+        // over both sides within 6% (the outer band's normals see few water particles).
+        let water = mean(Curvature::Corrected, 1);
+        assert!(
+            (water - 1.0).abs() < 0.03,
+            "corrected kappa R, water side = {water}"
+        );
+        assert!(
+            (corrected - 1.0).abs() < 0.06,
+            "corrected kappa R = {corrected}"
+        );
+        // The weight-sum normalisation over a strip of band neighbours overshoots.
+        assert!(morris > 1.2, "Morris kappa R = {morris}");
+    }
 
     #[test]
     fn surface_energies_add_up_to_the_pair_tensions() {

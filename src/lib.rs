@@ -2,6 +2,7 @@
 //!
 //! See `docs/architecture.md` for the map of the modules and of one time step.
 
+pub mod checkpoint;
 pub mod collision;
 pub mod comm;
 pub mod config;
@@ -22,6 +23,7 @@ pub mod surface_tension;
 pub mod timers;
 pub mod timestep;
 pub mod viscosity;
+pub mod walls;
 
 /// A position, velocity or force in D dimensions (the last axis vertical).
 pub type Vector<const D: usize> = nalgebra::SVector<f64, D>;

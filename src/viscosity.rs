@@ -1,10 +1,11 @@
 //! Viscosity models. `Laplacian`: the explicit MPS Laplacian of the velocity
 //! (Koshizuka & Oka 1996), a_i = (2d / (lambda n0 rho_i)) sum_j mu_ij (u_j - u_i) w_ij,
 //! with the harmonic mean mu_ij = 2 mu_i mu_j / (mu_i + mu_j) between fluid particles and
-//! mu_ij = mu_i against walls (no slip).
+//! mu_ij = mu_i against walls (no slip, or free slip on the faces of `walls.slip`: walls.rs).
 
 use crate::neighbor::NeighborList;
 use crate::particles::Kind;
+use crate::walls::WallFriction;
 use crate::Vector;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -27,6 +28,7 @@ impl ViscosityModel {
         list: &NeighborList,
         c_lap: f64,
         re: f64,
+        walls: &WallFriction<D>,
     ) -> Vector<D> {
         match self {
             ViscosityModel::Laplacian => {
@@ -37,17 +39,13 @@ impl ViscosityModel {
                 let ui = vel[i];
                 let mut a = Vector::<D>::zeros();
                 list.for_each_within(i, pos, re, |j, _, _, w| {
-                    let mu_ij = if kind[j] == Kind::Fluid {
+                    if kind[j] == Kind::Fluid {
                         let s = mu_i + mu[j];
-                        if s > 0.0 {
-                            2.0 * mu_i * mu[j] / s
-                        } else {
-                            0.0
-                        }
+                        let mu_ij = if s > 0.0 { 2.0 * mu_i * mu[j] / s } else { 0.0 };
+                        a += (vel[j] - ui) * (mu_ij * w);
                     } else {
-                        mu_i
-                    };
-                    a += (vel[j] - ui) * (mu_ij * w);
+                        a += walls.difference(&pos[j], vel[j], ui) * (mu_i * w);
+                    }
                 });
                 a * (c_lap / rho[i])
             }

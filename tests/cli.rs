@@ -370,6 +370,60 @@ fn falling_film_on_a_periodic_axis_follows_the_stokes_layer() {
 }
 
 #[test]
+fn a_free_slip_wall_lets_the_film_fall_freely() {
+    // cases/channel_2d.toml with the wall at x = 0 free-slip: no Stokes layer, so the film
+    // falls at g t (the no-slip film above lags by 4/(3 sqrt(pi)) sqrt(nu t)/h = 3.4%).
+    let (ok, text, out) = run_with(
+        "channel_2d.toml",
+        "channel_slip",
+        &["walls.slip=[\"-x\", \"+x\"]"],
+    );
+    assert!(ok, "{text}");
+    let snaps = snapshots(&out);
+    let last = snaps.last().expect("snapshot");
+    let d = last.dim;
+    let fluid: Vec<usize> = (0..last.kind.len())
+        .filter(|&i| last.kind[i] == 0)
+        .collect();
+    let t = last.time;
+    let mean: f64 =
+        fluid.iter().map(|&i| last.velocity[i * d + 1]).sum::<f64>() / fluid.len() as f64;
+    let want = -9.81 * t;
+    let err = (mean - want).abs() / want.abs();
+    eprintln!(
+        "free-slip film at t = {t}: mean v_y {mean:.5} m/s, free fall {want:.5} m/s ({:.3}%)",
+        100.0 * err
+    );
+    assert!(err < 0.005, "mean velocity {mean} against free fall {want}");
+    // The tangential velocity is uniform across the film: no boundary layer at the wall.
+    let (mut near, mut far) = (Vec::new(), Vec::new());
+    for &i in &fluid {
+        let x = last.position[i * d];
+        if x < 0.002 {
+            near.push(last.velocity[i * d + 1]);
+        } else if x > 0.004 && x < 0.008 {
+            far.push(last.velocity[i * d + 1]);
+        }
+    }
+    let avg = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let lag = (avg(&near) - avg(&far)).abs() / avg(&far).abs();
+    assert!(lag < 0.005, "the wall layer lags the bulk by {lag}");
+    // A slip face must carry a wall.
+    let case = root().join("cases/channel_2d.toml");
+    let (ok, text) = mpsflow(&[
+        "check",
+        case.to_str().unwrap(),
+        "--set",
+        "walls.slip=[\"-y\"]",
+    ]);
+    assert!(!ok);
+    assert!(
+        text.contains("walls.slip") && text.contains("face \"-y\" has no wall"),
+        "{text}"
+    );
+}
+
+#[test]
 fn periodic_axes_are_checked() {
     let case = root().join("cases/channel_2d.toml");
     let (ok, text) = mpsflow(&[

@@ -200,30 +200,15 @@ fn laplace_jump(out: &std::path::Path, t0: f64) -> (f64, f64) {
     (jumps.iter().sum::<f64>() / jumps.len() as f64, r_eff)
 }
 
-/// The Laplace pressure sigma / R of a static 2D droplet (R = 10 d_p), CSF model, within
-/// the bound this version reaches: +18% (docs/validation.md). The 5% is the
-/// ignored test below.
+/// The Laplace pressure sigma / R of a static 2D droplet (R = 10 d_p), CSF model with the
+/// corrected curvature, within 5% (the criterion; +4.9% in docs/validation.md).
 #[test]
-fn laplace_2d_jump_has_the_sign_and_size_of_sigma_over_r() {
-    let out = out_dir("mp_laplace_2d");
-    run_case("laplace_2d.toml", &out, &["time.end=0.25"]);
-    let (dp, r) = laplace_jump(&out, 0.1);
-    let reference = 0.072 / r;
-    eprintln!("Laplace 2D (csf): {dp:.3} Pa against {reference:.3} Pa");
-    assert!(
-        (dp / reference - 1.0).abs() < 0.3,
-        "{dp} Pa against {reference} Pa"
-    );
-}
-
-/// Known gap (docs/validation.md): +18% with CSF, -13% with the potential model.
-#[test]
-#[ignore]
 fn laplace_2d_within_5_percent() {
     let out = out_dir("mp_laplace_2d_full");
     run_case("laplace_2d.toml", &out, &[]);
     let (dp, r) = laplace_jump(&out, 0.1);
     let reference = 0.072 / r;
+    eprintln!("Laplace 2D (csf): {dp:.3} Pa against {reference:.3} Pa");
     assert!(
         (dp / reference - 1.0).abs() < 0.05,
         "{dp} Pa against {reference} Pa"
