@@ -5,11 +5,10 @@ use thiserror::Error;
 /// A problem with the case file or its overrides.
 #[derive(Debug, Error)]
 pub enum CaseError {
-    #[error("cannot read case file {path}: {source}")]
-    Read {
-        path: String,
-        source: std::io::Error,
-    },
+    // The I/O error is part of the message (named `cause`, not `source`, so that a
+    // report of the error chain does not print it twice).
+    #[error("cannot read case file {path}: {cause}")]
+    Read { path: String, cause: std::io::Error },
     #[error("case file is not valid: {0}")]
     Parse(String),
     #[error("cannot apply --set {set}: {msg}")]
@@ -73,6 +72,8 @@ pub enum SimError {
     ParticleCount { expected: u64, found: u64 },
     #[error("internal error: {0}; please report this with the case file")]
     Internal(String),
+    #[error("cannot restart from {path}: {msg}")]
+    Restart { path: String, msg: String },
     #[error("on rank {rank}: {msg}")]
     OnRank { rank: usize, msg: String },
     #[error(transparent)]
@@ -84,13 +85,10 @@ pub enum SimError {
 pub enum OutputError {
     #[error("output directory {dir} exists and is not empty; pass --force to replace its results, or choose another --out")]
     NotEmpty { dir: String },
-    #[error("cannot write to output directory {dir}: {source}")]
-    NotWritable { dir: String, source: std::io::Error },
-    #[error("I/O error on {path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    #[error("cannot write to output directory {dir}: {cause}")]
+    NotWritable { dir: String, cause: std::io::Error },
+    #[error("I/O error on {path}: {cause}")]
+    Io { path: String, cause: std::io::Error },
     #[error("HDF5 error writing {path}: {msg}")]
     Hdf5 { path: String, msg: String },
 }

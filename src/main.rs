@@ -13,6 +13,7 @@ mpsflow: multiphase MPS fluid solver
 
 USAGE:
     mpsflow run CASE.toml [--out DIR] [--set KEY=VALUE ...] [--force] [--threads N] [--quiet]
+                          [--restart CHECKPOINT.h5]
     mpsflow check CASE.toml [--set KEY=VALUE ...]
 
 OPTIONS:
@@ -22,6 +23,8 @@ OPTIONS:
     --force            replace the results of an earlier run in the output directory
     --threads N        rayon threads per rank (default: RAYON_NUM_THREADS or all cores)
     --quiet            no progress lines
+    --restart FILE     continue from a checkpoint (output.checkpoint_interval) on any number of
+                       ranks; pass the case it was written from (its time.end may be raised)
 ";
 
 struct Args {
@@ -32,6 +35,7 @@ struct Args {
     force: bool,
     threads: Option<usize>,
     quiet: bool,
+    restart: Option<PathBuf>,
 }
 
 fn parse_args() -> Result<Args> {
@@ -57,6 +61,7 @@ fn parse_args() -> Result<Args> {
         force: false,
         threads: None,
         quiet: false,
+        restart: None,
     };
     let mut case = None;
     while let Some(arg) = it.next() {
@@ -69,6 +74,7 @@ fn parse_args() -> Result<Args> {
             "--set" => a.sets.push(value("--set")?),
             "--force" => a.force = true,
             "--quiet" => a.quiet = true,
+            "--restart" => a.restart = Some(PathBuf::from(value("--restart")?)),
             "--threads" => {
                 let v = value("--threads")?;
                 let n: usize =
@@ -88,6 +94,9 @@ fn parse_args() -> Result<Args> {
         }
     }
     a.case = case.with_context(|| format!("no case file given\n\n{USAGE}"))?;
+    if a.command == "check" && a.restart.is_some() {
+        bail!("`check` runs nothing: --restart applies to `run`");
+    }
     if a.command == "check" && (a.out.is_some() || a.force) {
         bail!("`check` writes nothing: --out and --force apply to `run`");
     }
@@ -97,6 +106,18 @@ fn parse_args() -> Result<Args> {
 fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
     let mut sim = Simulation::<D>::new(case.clone(), comm)?;
     let report = sim.report(comm);
+    if let (Some(path), "run") = (&args.restart, args.command.as_str()) {
+        let ck = mpsflow::checkpoint::Checkpoint::open(path)?;
+        sim.restore(&ck, comm)?;
+        if comm.is_root() {
+            println!(
+                "restarted from {} at t = {} s, step {}",
+                path.display(),
+                ck.time,
+                ck.step
+            );
+        }
+    }
     // Test seam: a panic on the named rank must abort the whole job (tests/mpi.rs).
     if let Ok(r) = std::env::var("MPSFLOW_TEST_PANIC_RANK") {
         if r.parse::<usize>().ok() == Some(comm.rank()) && args.command == "run" {

@@ -17,9 +17,9 @@ use crate::error::OutputError;
 const OWN_FILES: [&str; 4] = ["case.toml", "stats.csv", "snapshots.xdmf", "summary.toml"];
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
-    move |source| OutputError::Io {
+    move |cause| OutputError::Io {
         path: path.display().to_string(),
-        source,
+        cause,
     }
 }
 
@@ -33,9 +33,9 @@ fn h5_err(path: &Path) -> impl Fn(hdf5::Error) -> OutputError + '_ {
 /// Checks and creates the output directory. An existing non-empty directory is refused
 /// unless `force`, which removes the results of an earlier run (and only those).
 pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), OutputError> {
-    let not_writable = |source| OutputError::NotWritable {
+    let not_writable = |cause| OutputError::NotWritable {
         dir: dir.display().to_string(),
-        source,
+        cause,
     };
     if dir.exists() {
         let mut entries = fs::read_dir(dir).map_err(not_writable)?;
@@ -78,6 +78,22 @@ pub struct SnapshotData {
     pub id: Vec<u64>,
 }
 
+/// What a checkpoint holds beyond a snapshot (checkpoint.rs): this rank's rows of the
+/// positions at which the neighbour list in use was built, and, from rank 0, the run's
+/// counters and the case as run.
+pub struct CheckpointExtra<'a> {
+    pub search_position: &'a [f64],
+    /// Scalar attributes (time and step are written as in a snapshot).
+    pub attrs_f64: Vec<(&'static str, f64)>,
+    pub attrs_u64: Vec<(&'static str, u64)>,
+    /// Rank 0's full arrays, empty on the other ranks.
+    pub area0: &'a [u64],
+    pub case_toml: &'a [u8],
+    /// Lengths of the root arrays (the same on every rank).
+    pub area0_len: usize,
+    pub case_len: usize,
+}
+
 struct SnapRecord {
     time: f64,
     file: String,
@@ -90,9 +106,15 @@ pub struct Output {
     /// Rank 0 writes the text files and the index.
     root: bool,
     snaps: Vec<SnapRecord>,
+    /// Index of the first snapshot of this run (a restart continues the numbering).
+    first_index: usize,
     stats: Option<BufWriter<fs::File>>,
     pub bytes_written: u64,
 }
+
+/// Checkpoints kept in `checkpoints/`: the newest two (a run killed while writing one
+/// leaves the one before, complete, under its final name).
+const CHECKPOINTS_KEPT: usize = 2;
 
 impl Output {
     pub fn new(dir: &Path, dim: usize, root: bool) -> Output {
@@ -101,9 +123,66 @@ impl Output {
             dim,
             root,
             snaps: Vec::new(),
+            first_index: 0,
             stats: None,
             bytes_written: 0,
         }
+    }
+
+    /// Numbers this run's snapshots from `index` on (a restart).
+    pub fn set_first_index(&mut self, index: usize) {
+        self.first_index = index;
+    }
+
+    /// Writes `checkpoints/ckpt_<step>.h5` through a temporary name, then removes all but
+    /// the newest `CHECKPOINTS_KEPT` checkpoints. Collective.
+    pub fn write_checkpoint(
+        &mut self,
+        comm: &Comm,
+        step: u64,
+        time: f64,
+        s: &SnapshotData,
+        extra: &CheckpointExtra,
+    ) -> Result<PathBuf, OutputError> {
+        let dir = self.dir.join("checkpoints");
+        if self.root {
+            fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+        }
+        comm.barrier();
+        let name = format!("ckpt_{step:012}.h5");
+        let fin = dir.join(&name);
+        let tmp = dir.join(format!("{name}.tmp"));
+        let result = write_h5(comm, &tmp, step, time, s, Some(extra));
+        comm.barrier();
+        if let Some((rank, msg)) = comm.first_failure(result.err().map(|e| e.to_string())) {
+            return Err(OutputError::Hdf5 {
+                path: tmp.display().to_string(),
+                msg: if comm.size() > 1 {
+                    format!("on rank {rank}: {msg}")
+                } else {
+                    msg
+                },
+            });
+        }
+        if self.root {
+            fs::rename(&tmp, &fin).map_err(io_err(&fin))?;
+            self.bytes_written += fs::metadata(&fin).map(|m| m.len()).unwrap_or(0);
+            let mut old: Vec<PathBuf> = fs::read_dir(&dir)
+                .map_err(io_err(&dir))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    p.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with("ckpt_") && n.ends_with(".h5"))
+                })
+                .collect();
+            old.sort();
+            let n = old.len().saturating_sub(CHECKPOINTS_KEPT);
+            for p in &old[..n] {
+                fs::remove_file(p).map_err(io_err(p))?;
+            }
+        }
+        Ok(fin)
     }
 
     /// Writes a text file (rank 0 only; a no-op elsewhere).
@@ -131,7 +210,7 @@ impl Output {
         let name = format!("snap_{index:06}.h5");
         let fin = self.dir.join("snapshots").join(&name);
         let tmp = self.dir.join("snapshots").join(format!("{name}.tmp"));
-        let result = write_h5(comm, &tmp, step, time, s);
+        let result = write_h5(comm, &tmp, step, time, s, None);
         // Every rank has closed the file, and every rank's rows are in, before it is renamed;
         // otherwise all ranks report the first failure and the temporary file stays.
         comm.barrier();
@@ -237,7 +316,13 @@ impl Output {
         Ok(())
     }
 
+    /// The index the next snapshot gets.
     pub fn snapshot_count(&self) -> usize {
+        self.first_index + self.snaps.len()
+    }
+
+    /// Snapshots written by this run.
+    pub fn snapshots_written(&self) -> usize {
         self.snaps.len()
     }
 }
@@ -251,6 +336,7 @@ fn write_h5(
     step: u64,
     time: f64,
     s: &SnapshotData,
+    extra: Option<&CheckpointExtra>,
 ) -> Result<(), OutputError> {
     let e = h5_err(path);
     let shape_err = |x: ndarray::ShapeError| OutputError::Hdf5 {
@@ -278,7 +364,23 @@ fn write_h5(
     let vel = ndarray::ArrayView2::from_shape((n, d), &s.velocity).map_err(shape_err)?;
     let collective = comm.size() > 1 && comm.raw_for_hdf5().is_some();
     let mut own: hdf5::Result<()> = Ok(());
-    for (name, v) in [("position", pos), ("velocity", vel)] {
+    let search = match extra {
+        Some(x) => {
+            if x.search_position.len() != n * d {
+                return Err(OutputError::Hdf5 {
+                    path: path.display().to_string(),
+                    msg: "checkpoint arrays of different lengths".into(),
+                });
+            }
+            Some(ndarray::ArrayView2::from_shape((n, d), x.search_position).map_err(shape_err)?)
+        }
+        None => None,
+    };
+    let mut wide = vec![("position", pos), ("velocity", vel)];
+    if let Some(v) = search {
+        wide.push(("search_position", v));
+    }
+    for (name, v) in wide {
         let ds = f
             .new_dataset::<f64>()
             .shape((total, d))
@@ -314,6 +416,35 @@ fn write_h5(
     column(&f, "fluid", at, &s.fluid, seam::Type::I32, &mut own).map_err(&e)?;
     column(&f, "kind", at, &s.kind, seam::Type::U8, &mut own).map_err(&e)?;
     column(&f, "id", at, &s.id, seam::Type::U64, &mut own).map_err(&e)?;
+    if let Some(x) = extra {
+        let root = comm.rank() == 0;
+        let blocks: [(&str, usize, bool); 2] = [
+            ("area0", x.area0_len, true),
+            ("case_toml", x.case_len, false),
+        ];
+        for (name, len, is_area) in blocks {
+            let at = (len, 0, collective);
+            if is_area {
+                let v: &[u64] = if root { x.area0 } else { &[] };
+                column(&f, name, at, v, seam::Type::U64, &mut own).map_err(&e)?;
+            } else {
+                let v: &[u8] = if root { x.case_toml } else { &[] };
+                column(&f, name, at, v, seam::Type::U8, &mut own).map_err(&e)?;
+            }
+        }
+        for (name, v) in &x.attrs_f64 {
+            f.new_attr::<f64>()
+                .create(*name)
+                .and_then(|a| a.write_scalar(v))
+                .map_err(&e)?;
+        }
+        for (name, v) in &x.attrs_u64 {
+            f.new_attr::<u64>()
+                .create(*name)
+                .and_then(|a| a.write_scalar(v))
+                .map_err(&e)?;
+        }
+    }
     f.new_attr::<f64>()
         .create("time")
         .and_then(|a| a.write_scalar(&time))

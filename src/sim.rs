@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use crate::checkpoint::Checkpoint;
 use crate::collision::Collision;
 use crate::comm::{Comm, Reduce};
 use crate::config::{axis_names, Case, Face};
@@ -17,7 +18,7 @@ use crate::halo::{migrate, Halo, Periodic};
 use crate::lattice::{Lattice, LatticeConstants};
 use crate::multiphase::{interface_counts, smoothed_density, Phases};
 use crate::neighbor::{build_list, CellGrid, NeighborList};
-use crate::output::{prepare_dir, Output, SnapshotData};
+use crate::output::{prepare_dir, CheckpointExtra, Output, SnapshotData};
 use crate::particles::{Kind, Particles, NO_PARTNER};
 use crate::pressure::cg::CgWork;
 use crate::pressure::gradient::PressureGradient;
@@ -28,6 +29,7 @@ use crate::surface_tension::{PotentialTension, TensionInputs};
 use crate::timers::{Phase, Timers, PHASES};
 use crate::timestep::DtLimits;
 use crate::viscosity::ViscosityModel;
+use crate::walls::WallFriction;
 use crate::Vector;
 
 /// Particles are re-sorted by cell every this many steps, for memory locality.
@@ -228,6 +230,8 @@ pub struct Simulation<const D: usize> {
     phases: Phases,
     tension: Option<PotentialTension>,
     csf: Option<Csf>,
+    /// Which walls are free-slip (walls.rs).
+    friction: WallFriction<D>,
     /// Colour normals of each of the CSF's fluids, on owned and ghost particles.
     normals: Vec<Vec<Vector<D>>>,
     /// Each particle's band weight and tension (`PotentialTension::particle_band`).
@@ -272,6 +276,19 @@ pub struct Simulation<const D: usize> {
     cg_matvec_bytes: f64,
     last_cg: (usize, f64),
     last_dt: f64,
+    /// Copy the owned positions at this step's neighbour search (a checkpoint follows).
+    keep_search: bool,
+    search_copy: Vec<Vector<D>>,
+    /// Set by `restore`: where the run loop's output schedule resumes.
+    resume: Option<Resume>,
+}
+
+/// The output schedule of a restarted run (checkpoint.rs).
+#[derive(Debug, Clone, Copy)]
+struct Resume {
+    next_output: f64,
+    next_checkpoint: f64,
+    snapshots: usize,
 }
 
 /// Estimated bytes per particle of all solver arrays, given the neighbours per particle.
@@ -381,6 +398,7 @@ impl<const D: usize> Simulation<D> {
                 l0: dp,
                 re,
                 n0: consts.n0,
+                curvature: crate::csf::Curvature::from_name(&case.surface_tension.curvature),
             })
         } else {
             None
@@ -430,6 +448,7 @@ impl<const D: usize> Simulation<D> {
             phases,
             tension,
             csf,
+            friction: WallFriction::new(&case)?,
             normals: Vec::new(),
             band: Vec::new(),
             sigma: Vec::new(),
@@ -467,6 +486,9 @@ impl<const D: usize> Simulation<D> {
             cg_matvec_bytes: 0.0,
             last_cg: (0, 0.0),
             last_dt: 0.0,
+            keep_search: false,
+            search_copy: Vec::new(),
+            resume: None,
             case,
         };
         sim.closed_domain = (0..D).all(|k| {
@@ -877,6 +899,7 @@ impl<const D: usize> Simulation<D> {
             let (csf, normals, density) = (self.csf.as_ref(), &self.normals, &self.phases.density);
             let (mu, rho, list, g) = (&self.mu, &self.rho, &self.list, self.g);
             let tension = self.tension.as_ref();
+            let friction = &self.friction;
             let (band, sigma) = (&self.band, &self.sigma);
             let visc = ViscosityModel::Laplacian;
             self.scratch[..n_owned]
@@ -885,7 +908,8 @@ impl<const D: usize> Simulation<D> {
                 .with_min_len(MIN_LEN)
                 .for_each(|(i, us)| {
                     *us = if kind[i] == Kind::Fluid {
-                        let mut a = visc.acceleration(i, pos, vel, kind, mu, rho, list, c_lap, re);
+                        let mut a = visc
+                            .acceleration(i, pos, vel, kind, mu, rho, list, c_lap, re, friction);
                         if let Some(t) = tension {
                             a += t.acceleration(i, pos, kind, fluid, band, sigma, list);
                         }
@@ -950,6 +974,10 @@ impl<const D: usize> Simulation<D> {
         })?;
         let n_owned = self.p.n_owned;
         timers.time(Phase::Search, || self.search());
+        if self.keep_search {
+            self.search_copy.clear();
+            self.search_copy.extend_from_slice(&self.p.pos[..n_owned]);
+        }
         timers.time(Phase::Density, || self.smooth_density(comm));
 
         // 4. Collision of too-close pairs.
@@ -1530,23 +1558,37 @@ impl<const D: usize> Simulation<D> {
     /// rank r holds the contiguous ids [ceil(r N / ranks), ceil((r + 1) N / ranks)), ordered
     /// by id. Collective.
     pub fn snapshot(&self, comm: &Comm) -> SnapshotData {
+        self.gather(comm, None).0
+    }
+
+    /// This rank's block of the id-ordered global arrays (see `snapshot`), with the rows of
+    /// `extra` (one vector per owned particle) routed alongside. Collective.
+    fn gather(&self, comm: &Comm, extra: Option<&[Vector<D>]>) -> (SnapshotData, Vec<f64>) {
         let p = &self.p;
         let size = comm.size() as u64;
         let n_total = self.total;
         let dest = |id: u64| ((id as u128 * size as u128) / n_total.max(1) as u128) as usize;
         let mut order: Vec<usize> = (0..p.n_owned).collect();
         order.sort_unstable_by_key(|&i| p.id[i]);
-        let w = Particles::<D>::RECORD;
+        let rec = Particles::<D>::RECORD;
+        let w = rec + if extra.is_some() { D } else { 0 };
         let mut counts = vec![0usize; comm.size()];
         let mut send = Vec::with_capacity(order.len() * w);
         // Ids sorted ascending means destinations ascending: records already grouped.
         for &i in &order {
             counts[dest(p.id[i])] += w;
             p.pack(i, &mut send);
+            if let Some(e) = extra {
+                send.extend(e[i].iter().map(|x| x.to_bits()));
+            }
         }
         let recv = comm.all_to_all_v(&send, &counts);
         let mut block = Particles::<D>::default();
-        block.unpack_all(&recv);
+        let mut block_extra: Vec<f64> = Vec::new();
+        for r in recv.chunks_exact(w) {
+            block.unpack_all(&r[..rec]);
+            block_extra.extend(r[rec..].iter().map(|&b| f64::from_bits(b)));
+        }
         let mut order: Vec<usize> = (0..block.len()).collect();
         order.sort_unstable_by_key(|&i| block.id[i]);
         // Rank r's block starts after the particles of the ranks below: ceil(r N / ranks)
@@ -1565,6 +1607,7 @@ impl<const D: usize> Simulation<D> {
             kind: Vec::with_capacity(order.len()),
             id: Vec::with_capacity(order.len()),
         };
+        let mut ex = Vec::with_capacity(if extra.is_some() { order.len() * D } else { 0 });
         for &i in &order {
             s.position.extend(block.pos[i].iter());
             s.velocity.extend(block.vel[i].iter());
@@ -1572,8 +1615,164 @@ impl<const D: usize> Simulation<D> {
             s.fluid.push(block.fluid[i]);
             s.kind.push(block.kind[i] as u8);
             s.id.push(block.id[i]);
+            if extra.is_some() {
+                ex.extend_from_slice(&block_extra[i * D..(i + 1) * D]);
+            }
         }
-        s
+        (s, ex)
+    }
+
+    /// Writes a checkpoint of the state after this step (the search positions were kept
+    /// by `keep_search`). Collective.
+    fn write_checkpoint(
+        &self,
+        out: &mut Output,
+        comm: &Comm,
+        next_output: f64,
+        next_checkpoint: f64,
+    ) -> Result<(), SimError> {
+        if self.search_copy.len() != self.p.n_owned {
+            return Err(SimError::Internal(
+                "a checkpoint without the search positions of its step".into(),
+            ));
+        }
+        let (data, search) = self.gather(comm, Some(&self.search_copy));
+        let case = if comm.is_root() {
+            self.case.to_toml()?.into_bytes()
+        } else {
+            Vec::new()
+        };
+        let case_len = comm.max(case.len() as f64) as usize;
+        let area0: &[u64] = if comm.is_root() { &self.area0 } else { &[] };
+        let extra = CheckpointExtra {
+            search_position: &search,
+            attrs_f64: vec![
+                ("next_output", next_output),
+                ("next_checkpoint", next_checkpoint),
+            ],
+            attrs_u64: vec![("snapshots", out.snapshot_count() as u64)],
+            area0,
+            case_toml: &case,
+            area0_len: self.area0.len(),
+            case_len,
+        };
+        let r = out
+            .write_checkpoint(comm, self.step, self.time, &data, &extra)
+            .map(|_| ())
+            .map_err(SimError::from);
+        agree(comm, r)
+    }
+
+    /// Replaces the state of a freshly built simulation by that of a checkpoint: positions,
+    /// velocities and pressures by particle id, the neighbour list and ghosts rebuilt at
+    /// the positions of the checkpoint's last search (so that the next step is the one the
+    /// uninterrupted run takes), time, step, A0 and the output schedule. Any number of
+    /// ranks. Collective.
+    pub fn restore(&mut self, ck: &Checkpoint, comm: &Comm) -> Result<(), SimError> {
+        let fail = |msg: String| SimError::Restart {
+            path: ck.path.display().to_string(),
+            msg,
+        };
+        if ck.dim != D || ck.total as u64 != self.total {
+            return Err(fail(format!(
+                "it holds {} particles in {}D, this case makes {} in {D}D: restart with the case the checkpoint was written from",
+                ck.total, ck.dim, self.total
+            )));
+        }
+        if ck.area0.len() != self.area0.len() {
+            return Err(fail(format!(
+                "it has {} fluid pairs, this case {}: restart with the case the checkpoint was written from",
+                ck.area0.len(),
+                self.area0.len()
+            )));
+        }
+        if ck.time.is_nan() || ck.time >= self.case.time.end {
+            return Err(fail(format!(
+                "it is at t = {} s, not before time.end = {} s: raise time.end (--set time.end=...)",
+                ck.time, self.case.time.end
+            )));
+        }
+        // Pass 1: the state at the last search.
+        let r = self.restore_pass(ck, true);
+        agree(comm, r)?;
+        let ring = self.periodic.ring(comm.size());
+        migrate(&mut self.p, &self.slabs, comm, self.total, ring)?;
+        self.reorder();
+        let r = self.layout(comm);
+        agree(comm, r)?;
+        self.search();
+        if comm.size() > 1 && self.rebalance(comm, true)? {
+            migrate(&mut self.p, &self.slabs, comm, self.total, ring)?;
+            self.reorder();
+            let r = self.layout(comm);
+            agree(comm, r)?;
+            self.search();
+        }
+        self.smooth_density(comm);
+        // Pass 2: the positions after the last correction; the ghosts follow.
+        let r = self.restore_pass(ck, false);
+        agree(comm, r)?;
+        let n_owned = self.p.n_owned;
+        self.halo
+            .forward_vectors(comm, n_owned, &mut self.p.pos, true);
+        self.halo
+            .forward_vectors(comm, n_owned, &mut self.p.vel, false);
+        self.time = ck.time;
+        self.step = ck.step;
+        self.area0 = ck.area0.clone();
+        self.resume = Some(Resume {
+            next_output: ck.next_output,
+            next_checkpoint: ck.next_checkpoint,
+            snapshots: ck.snapshots as usize,
+        });
+        Ok(())
+    }
+
+    /// Sets the owned particles from the checkpoint rows of their ids: on the first pass
+    /// position = search position, velocity and pressure; on the second the position.
+    fn restore_pass(&mut self, ck: &Checkpoint, first: bool) -> Result<(), SimError> {
+        let n_owned = self.p.n_owned;
+        let index: std::collections::HashMap<u64, usize> =
+            (0..n_owned).map(|i| (self.p.id[i], i)).collect();
+        let mut found = 0usize;
+        let mut mismatch: Option<u64> = None;
+        let p = &mut self.p;
+        ck.for_each_block(|rows| {
+            for (k, id) in rows.id.iter().enumerate() {
+                let Some(&i) = index.get(id) else { continue };
+                found += 1;
+                if first {
+                    if rows.fluid[k] != p.fluid[i] || rows.kind[k] != p.kind[i] as u8 {
+                        mismatch.get_or_insert(*id);
+                    }
+                    for a in 0..D {
+                        p.pos[i][a] = rows.search_position[k * D + a];
+                        p.vel[i][a] = rows.velocity[k * D + a];
+                    }
+                    p.pressure[i] = rows.pressure[k];
+                } else {
+                    for a in 0..D {
+                        p.pos[i][a] = rows.position[k * D + a];
+                    }
+                }
+            }
+        })?;
+        let fail = |msg: String| SimError::Restart {
+            path: ck.path.display().to_string(),
+            msg,
+        };
+        if let Some(id) = mismatch {
+            return Err(fail(format!(
+                "particle id {id} has another fluid or kind in this case: restart with the case the checkpoint was written from"
+            )));
+        }
+        if found != n_owned {
+            return Err(fail(format!(
+                "{} of this rank's {n_owned} particles are not in it",
+                n_owned - found
+            )));
+        }
+        Ok(())
     }
 
     /// Runs the case to its end time, writing output under `opts.out_dir`. Collective.
@@ -1636,10 +1835,28 @@ impl<const D: usize> Simulation<D> {
             .dt_min
             .unwrap_or(self.case.time.dt_max * 1e-4);
         let mut next_out = interval;
-        let row = agree(comm, self.stats_row(comm))?;
-        let r = out.stats_row(&header, &row).map_err(SimError::from);
-        agree(comm, r)?;
-        timers.time(Phase::Output, || self.write_snapshot(&mut out, comm))?;
+        let ckpt_interval = self.case.output.checkpoint_interval;
+        let mut next_ckpt = ckpt_interval;
+        match self.resume {
+            // A restart continues the output schedule; its first stats row and snapshot are
+            // those of the first new step (the checkpoint's own are in the first run's output).
+            Some(r) => {
+                next_out = r.next_output;
+                next_ckpt = r.next_checkpoint;
+                out.set_first_index(r.snapshots);
+                if ckpt_interval > 0.0 && next_ckpt <= self.time {
+                    while next_ckpt <= self.time {
+                        next_ckpt += ckpt_interval;
+                    }
+                }
+            }
+            None => {
+                let row = agree(comm, self.stats_row(comm))?;
+                let r = out.stats_row(&header, &row).map_err(SimError::from);
+                agree(comm, r)?;
+                timers.time(Phase::Output, || self.write_snapshot(&mut out, comm))?;
+            }
+        }
         let mut last_snap_step = self.step;
         let mut last_progress = Instant::now();
         let max_steps = self.case.time.max_steps.unwrap_or(u64::MAX);
@@ -1658,6 +1875,11 @@ impl<const D: usize> Simulation<D> {
                         max_speed: comm.max(self.fluid_max_speed()),
                     });
                 }
+                // A checkpoint follows this step when its time is due or the run ends.
+                self.keep_search = ckpt_interval > 0.0
+                    && (self.time + dt >= next_ckpt - 1e-9 * dt
+                        || self.time + dt >= end * (1.0 - 1e-12)
+                        || self.step + 1 >= max_steps);
                 self.advance_timed(dt, comm, timers)?;
                 // A failed stats write on rank 0 (pending) stops every rank here, a step later.
                 let row = timers.time(Phase::Stats, || {
@@ -1679,6 +1901,16 @@ impl<const D: usize> Simulation<D> {
                     }
                     timers.time(Phase::Output, || self.write_snapshot(&mut out, comm))?;
                     last_snap_step = self.step;
+                }
+                if self.keep_search {
+                    while next_ckpt <= self.time + 1e-9 * dt {
+                        next_ckpt += ckpt_interval;
+                    }
+                    timers.time(Phase::Output, || {
+                        self.write_checkpoint(&mut out, comm, next_out, next_ckpt)
+                    })?;
+                    self.keep_search = false;
+                    self.search_copy = Vec::new();
                 }
                 if !opts.quiet
                     && comm.is_root()
@@ -1789,7 +2021,7 @@ impl<const D: usize> Simulation<D> {
             neighbours_per_particle: comm.sum_u64(self.list.indices.len() as u64) as f64
                 / n.max(1) as f64,
             us_per_particle_step: us,
-            snapshots: out.snapshot_count(),
+            snapshots: out.snapshots_written(),
             output_bytes: out.bytes_written,
             rebalances: self.rebalances,
             per_rank,

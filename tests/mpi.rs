@@ -244,7 +244,14 @@ fn too_many_ranks_for_the_domain_is_a_clear_error() {
         1,
         "{text}"
     );
-    assert!(text.contains("Run on at most"), "{text}");
+    assert!(
+        text.contains(
+            "Error: too many ranks for this domain: the slab of rank 0 of 4 is 8.6581e-3 m thick, \
+             less than the halo depth 1.0500e-2 m (r_e). Run on at most 2 ranks, or use a finer \
+             particles.spacing\n"
+        ),
+        "{text}"
+    );
     assert!(!out.exists(), "output written before the error");
 }
 

@@ -1,0 +1,176 @@
+//! Checkpoints: reading one back for `mpsflow run CASE --restart FILE`.
+//!
+//! A checkpoint (written by `Output::write_checkpoint`) is a snapshot, in particle-id order
+//! and independent of the number of ranks that wrote it, plus what the next step needs to
+//! continue exactly as the uninterrupted run would:
+//! - `search_position`: the positions at which the neighbour list and ghost layer in use were
+//!   built (the predicted positions of the last step; the next predictor reads neighbours
+//!   through that list);
+//! - attributes `time`, `step`, `next_output` (time of the next snapshot), `next_checkpoint`,
+//!   `snapshots` (snapshots written so far, the next one's index);
+//! - `area0` (seed eq. 16's A0 per fluid pair) and `case_toml` (the case as run).
+//!
+//! Every rank reads the file in blocks of rows and keeps the rows of the particles it owns,
+//! so no rank holds more than one block of other ranks' particles.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::SimError;
+
+/// Rows read per block.
+const BLOCK: usize = 1 << 20;
+
+/// The header of a checkpoint file.
+#[derive(Debug, Clone)]
+pub struct Checkpoint {
+    pub path: PathBuf,
+    pub dim: usize,
+    pub total: usize,
+    pub time: f64,
+    pub step: u64,
+    pub next_output: f64,
+    pub next_checkpoint: f64,
+    pub snapshots: u64,
+    pub area0: Vec<u64>,
+    pub case_toml: String,
+}
+
+/// One block of rows: ids and, per row, position, velocity, pressure, search position.
+pub struct Rows {
+    pub id: Vec<u64>,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub pressure: Vec<f64>,
+    pub search_position: Vec<f64>,
+    pub fluid: Vec<i32>,
+    pub kind: Vec<u8>,
+}
+
+fn err(path: &Path, msg: impl std::fmt::Display) -> SimError {
+    SimError::Restart {
+        path: path.display().to_string(),
+        msg: msg.to_string(),
+    }
+}
+
+impl Checkpoint {
+    /// Opens a checkpoint and reads its header; a file that is not a complete checkpoint
+    /// (a snapshot, a truncated or foreign file) is an error that says so.
+    pub fn open(path: &Path) -> Result<Checkpoint, SimError> {
+        let f = hdf5::File::open(path).map_err(|e| {
+            err(
+                path,
+                format!("not a readable HDF5 file ({e}); a checkpoint whose write was interrupted is left as ckpt_*.h5.tmp, so restart from the newest complete ckpt_*.h5"),
+            )
+        })?;
+        let missing = |what: &str| {
+            err(
+                path,
+                format!("it has no {what}: not a checkpoint (snapshots cannot be restarted from; set output.checkpoint_interval)"),
+            )
+        };
+        let attr_f64 = |name: &str| -> Result<f64, SimError> {
+            f.attr(name)
+                .and_then(|a| a.read_scalar::<f64>())
+                .map_err(|_| missing(&format!("attribute `{name}`")))
+        };
+        let attr_u64 = |name: &str| -> Result<u64, SimError> {
+            f.attr(name)
+                .and_then(|a| a.read_scalar::<u64>())
+                .map_err(|_| missing(&format!("attribute `{name}`")))
+        };
+        let time = attr_f64("time")?;
+        let step = attr_u64("step")?;
+        let next_output = attr_f64("next_output")?;
+        let next_checkpoint = attr_f64("next_checkpoint")?;
+        let snapshots = attr_u64("snapshots")?;
+        let pos = f
+            .dataset("search_position")
+            .map_err(|_| missing("dataset `search_position`"))?;
+        let shape = pos.shape();
+        if shape.len() != 2 {
+            return Err(err(path, "`search_position` is not a 2D dataset"));
+        }
+        for name in ["position", "velocity", "pressure", "id"] {
+            let ds = f
+                .dataset(name)
+                .map_err(|_| missing(&format!("dataset `{name}`")))?;
+            if ds.shape().first() != Some(&shape[0]) {
+                return Err(err(
+                    path,
+                    format!("`{name}` has a different number of rows"),
+                ));
+            }
+        }
+        let area0: Vec<u64> = f
+            .dataset("area0")
+            .and_then(|d| d.read_raw::<u64>())
+            .map_err(|_| missing("dataset `area0`"))?;
+        let case: Vec<u8> = f
+            .dataset("case_toml")
+            .and_then(|d| d.read_raw::<u8>())
+            .map_err(|_| missing("dataset `case_toml`"))?;
+        Ok(Checkpoint {
+            path: path.to_path_buf(),
+            dim: shape[1],
+            total: shape[0],
+            time,
+            step,
+            next_output,
+            next_checkpoint,
+            snapshots,
+            area0,
+            case_toml: String::from_utf8_lossy(&case).into_owned(),
+        })
+    }
+
+    /// Calls `f` on every block of rows, in row order.
+    pub fn for_each_block(&self, mut f: impl FnMut(&Rows)) -> Result<(), SimError> {
+        let path = &self.path;
+        let file = hdf5::File::open(path).map_err(|e| err(path, e))?;
+        let read2 = |name: &str, lo: usize, hi: usize| -> Result<Vec<f64>, SimError> {
+            let ds = file.dataset(name).map_err(|e| err(path, e))?;
+            let a: ndarray::Array2<f64> = ds
+                .read_slice_2d(ndarray::s![lo..hi, ..])
+                .map_err(|e| err(path, format!("reading `{name}` rows {lo}..{hi}: {e}")))?;
+            Ok(a.iter().copied().collect())
+        };
+        let mut lo = 0;
+        while lo < self.total {
+            let hi = (lo + BLOCK).min(self.total);
+            let id_ds = file.dataset("id").map_err(|e| err(path, e))?;
+            let id: Vec<u64> = id_ds
+                .read_slice_1d(ndarray::s![lo..hi])
+                .map_err(|e| err(path, format!("reading `id` rows {lo}..{hi}: {e}")))?
+                .to_vec();
+            let p_ds = file.dataset("pressure").map_err(|e| err(path, e))?;
+            let pressure: Vec<f64> = p_ds
+                .read_slice_1d(ndarray::s![lo..hi])
+                .map_err(|e| err(path, format!("reading `pressure` rows {lo}..{hi}: {e}")))?
+                .to_vec();
+            let read1 = |name: &str| -> Result<hdf5::Dataset, SimError> {
+                file.dataset(name).map_err(|e| err(path, e))
+            };
+            let fluid: Vec<i32> = read1("fluid")?
+                .read_slice_1d(ndarray::s![lo..hi])
+                .map_err(|e| err(path, format!("reading `fluid` rows {lo}..{hi}: {e}")))?
+                .to_vec();
+            let kind: Vec<u8> = read1("kind")?
+                .read_slice_1d(ndarray::s![lo..hi])
+                .map_err(|e| err(path, format!("reading `kind` rows {lo}..{hi}: {e}")))?
+                .to_vec();
+            let rows = Rows {
+                fluid,
+                kind,
+                id,
+                position: read2("position", lo, hi)?,
+                velocity: read2("velocity", lo, hi)?,
+                pressure,
+                search_position: read2("search_position", lo, hi)?,
+            };
+            f(&rows);
+            lo = hi;
+        }
+        Ok(())
+    }
+}

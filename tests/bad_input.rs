@@ -1,0 +1,159 @@
+//! Bad input: one fixture per class of bad case in tests/bad_cases/, each run through the
+//! binary. Every one must exit non-zero, print exactly its message, and write no output.
+
+mod common;
+use common::*;
+
+use std::path::Path;
+use std::process::Command;
+
+/// Runs `mpsflow run CASE --out OUT --quiet`; returns (exit code, stderr).
+fn run_bad(case: &Path, out: &Path) -> (Option<i32>, String) {
+    let o = Command::new(bin())
+        .arg("run")
+        .arg(case)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .output()
+        .expect("cannot start mpsflow");
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn every_bad_case_fixture_fails_with_its_exact_message_and_writes_nothing() {
+    let dir = root().join("tests/bad_cases");
+    // (fixture, the exact message after "Error: in case PATH: ", or after "Error: " where
+    // the message does not name the case)
+    let fixtures: [(&str, bool, &str); 12] = [
+        (
+            "malformed_toml",
+            true,
+            "case file is not valid: TOML parse error at line 10, column 11\n   |\n10 | spacing = \n   |           ^\nstring values must be quoted, expected literal string\n",
+        ),
+        (
+            "unknown_key",
+            true,
+            "case file is not valid: unknown field `d_tmax`, expected one of `end`, `dt_max`, `cfl`, `viscous`, `body_force`, `capillary`, `dt_min`, `max_steps`\nin `time`\n",
+        ),
+        (
+            "wrong_type",
+            true,
+            "case file is not valid: invalid type: string \"heavy\", expected f64\nin `fluid.density`\n",
+        ),
+        (
+            "missing_key",
+            true,
+            "case file is not valid: missing field `viscosity`\nin `fluid`\n",
+        ),
+        (
+            "bad_version",
+            true,
+            "invalid case: `version` this build reads case format version 1, the file says 2",
+        ),
+        (
+            "zero_density",
+            true,
+            "invalid case: `fluid[0].density` must be a positive density in kg/m^3, got 0 (fluid \"water\")",
+        ),
+        (
+            "negative_spacing",
+            true,
+            "invalid case: `particles.spacing` must be a positive length in m, got -0.01",
+        ),
+        (
+            "region_outside",
+            true,
+            "invalid case: `region[0]` lies outside the domain: move it inside domain.lo .. domain.hi",
+        ),
+        (
+            "unknown_fluid",
+            true,
+            "invalid case: `region[0].fluid` unknown fluid \"oil\"; the case defines water",
+        ),
+        (
+            "unknown_lattice",
+            true,
+            "invalid case: `particles.lattice` \"triangular\" is not a 2D lattice; use \"square\" or \"hex\"",
+        ),
+        (
+            "no_particles",
+            false,
+            "the case generates no fluid particles: the regions do not cover any lattice site inside the domain (check region bounds against domain.lo/hi and particles.spacing)",
+        ),
+        (
+            "bad_slip_face",
+            true,
+            "invalid case: `walls.slip` face \"+y\" has no wall; add it to walls.faces or remove it from walls.slip",
+        ),
+    ];
+    let mut listed: Vec<String> = fixtures.iter().map(|f| format!("{}.toml", f.0)).collect();
+    listed.sort();
+    let mut present: Vec<String> = std::fs::read_dir(&dir)
+        .expect("tests/bad_cases")
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    present.sort();
+    assert_eq!(
+        listed, present,
+        "every fixture has its expected message here"
+    );
+    for (name, names_case, msg) in fixtures {
+        let case = dir.join(format!("{name}.toml"));
+        let out = out_dir(&format!("bad_{name}"));
+        let (code, stderr) = run_bad(&case, &out);
+        let want = if names_case {
+            format!("Error: in case {}: {msg}\n", case.display())
+        } else {
+            format!("Error: {msg}\n")
+        };
+        assert_eq!(code, Some(1), "{name}: exit code\n{stderr}");
+        assert_eq!(stderr, want, "{name}: message");
+        assert!(!out.exists(), "{name}: output was written");
+    }
+}
+
+#[test]
+fn an_output_directory_that_cannot_be_made_is_a_clear_error() {
+    // A regular file where a directory of the output path must go: not writable even as root.
+    let parent = out_dir("bad_out_parent");
+    std::fs::create_dir_all(&parent).unwrap();
+    let file = parent.join("a_file");
+    std::fs::write(&file, "not a directory").unwrap();
+    let out = file.join("run");
+    let case = root().join("tests/bad_cases/../../cases/hydrostatic_2d.toml");
+    let (code, stderr) = run_bad(&case, &out);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_eq!(
+        stderr,
+        format!(
+            "Error: cannot write to output directory {}: Not a directory (os error 20)\n",
+            out.display()
+        )
+    );
+    assert_eq!(
+        std::fs::read_to_string(&file).unwrap(),
+        "not a directory",
+        "the file in the way was changed"
+    );
+}
+
+#[test]
+fn a_missing_case_file_is_a_clear_error() {
+    let case = root().join("tests/bad_cases/no_such_case.toml");
+    let out = out_dir("bad_missing_case");
+    let (code, stderr) = run_bad(&case, &out);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_eq!(
+        stderr,
+        format!(
+            "Error: in case {0}: cannot read case file {0}: No such file or directory (os error 2)\n",
+            case.display()
+        )
+    );
+    assert!(!out.exists());
+}

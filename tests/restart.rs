@@ -1,0 +1,169 @@
+//! Checkpoint and restart: a restarted run continues bit for bit as the uninterrupted one,
+//! on the same or another number of ranks; bad checkpoints are refused clearly.
+
+mod common;
+use common::*;
+
+use std::path::{Path, PathBuf};
+
+const STEPS: &str = "time.max_steps=60";
+const CKPT: &str = "output.checkpoint_interval=0.002";
+const OUT: &str = "output.interval=0.001";
+
+fn checkpoints(out: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(out.join("checkpoints"))
+        .expect("checkpoints/")
+        .map(|e| e.unwrap().path())
+        .collect();
+    v.sort();
+    v
+}
+
+/// Runs `mpsflow run` with `--restart` on `np` ranks; (success, output).
+fn restart(np: usize, case: &str, ckpt: &Path, out: &Path, sets: &[&str]) -> (bool, String) {
+    let case = root().join("cases").join(case);
+    let mut args: Vec<String> = vec![
+        "run".into(),
+        case.to_str().unwrap().into(),
+        "--out".into(),
+        out.to_str().unwrap().into(),
+        "--quiet".into(),
+        "--restart".into(),
+        ckpt.to_str().unwrap().into(),
+    ];
+    for s in sets {
+        args.push("--set".into());
+        args.push(s.to_string());
+    }
+    let a: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
+    if np > 1 {
+        let mut a2 = a.clone();
+        a2.extend(["--threads", "1"]);
+        mpirun(np, &a2)
+    } else {
+        mpsflow(&a)
+    }
+}
+
+fn last_snapshot_equal(a: &Path, b: &Path) {
+    let sa = snapshots(a);
+    let sb = snapshots(b);
+    let (x, y) = (sa.last().unwrap(), sb.last().unwrap());
+    assert_eq!(x.time.to_bits(), y.time.to_bits(), "final times differ");
+    assert_eq!(x.id, y.id);
+    for (k, (p, q)) in x.position.iter().zip(&y.position).enumerate() {
+        assert_eq!(p.to_bits(), q.to_bits(), "position {k}: {p} against {q}");
+    }
+    for (k, (p, q)) in x.velocity.iter().zip(&y.velocity).enumerate() {
+        assert_eq!(p.to_bits(), q.to_bits(), "velocity {k}: {p} against {q}");
+    }
+    for (k, (p, q)) in x.pressure.iter().zip(&y.pressure).enumerate() {
+        assert_eq!(p.to_bits(), q.to_bits(), "pressure {k}: {p} against {q}");
+    }
+}
+
+#[test]
+fn a_restarted_run_matches_the_uninterrupted_one_bit_for_bit() {
+    // Water droplet in air (CSF, smoothed wall density, pure-Neumann PPE): the checkpoint
+    // of step 53 of a 60-step run, continued on one rank and on two.
+    let full = out_dir("restart_full");
+    run_case("laplace_2d.toml", &full, &[STEPS, CKPT, OUT]);
+    let ck = checkpoints(&full);
+    let names: Vec<String> = ck
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    // Checkpoints at steps 27 and 53 (t >= 0.002, 0.004 s) and at the end; the newest two
+    // are kept.
+    assert_eq!(
+        names,
+        ["ckpt_000000000053.h5", "ckpt_000000000060.h5"],
+        "{names:?}"
+    );
+    for np in [1, 2] {
+        let out = out_dir(&format!("restart_np{np}"));
+        let (ok, text) = restart(np, "laplace_2d.toml", &ck[0], &out, &[STEPS, CKPT, OUT]);
+        assert!(ok, "{text}");
+        assert!(
+            text.contains("restarted from") && text.contains("step 53"),
+            "{text}"
+        );
+        last_snapshot_equal(&full, &out);
+        // The stats go on from the step after the checkpoint.
+        let s = read_stats(&out);
+        assert_eq!(s["step"].first().copied(), Some(54.0));
+        assert_eq!(s["step"].last().copied(), Some(60.0));
+        // The snapshot numbering continues.
+        assert!(out.join("snapshots/snap_000005.h5").exists());
+    }
+}
+
+#[test]
+fn a_free_surface_run_written_on_two_ranks_restarts_on_one() {
+    // Dam break (free surface, collisions): checkpoint written on two ranks.
+    let sets = [
+        "time.max_steps=40",
+        "output.checkpoint_interval=0.02",
+        "output.interval=0.01",
+    ];
+    let full = out_dir("restart_db_full");
+    run_case_np(2, "dam_break_2d.toml", &full, &sets);
+    let ck = checkpoints(&full);
+    assert_eq!(ck.len(), 2, "{ck:?}");
+    let out = out_dir("restart_db_np1");
+    let (ok, text) = restart(1, "dam_break_2d.toml", &ck[0], &out, &sets);
+    assert!(ok, "{text}");
+    last_snapshot_equal(&full, &out);
+}
+
+#[test]
+fn bad_checkpoints_are_refused_with_the_cause() {
+    let full = out_dir("restart_src");
+    run_case("laplace_2d.toml", &full, &[STEPS, CKPT, OUT]);
+    let ck = checkpoints(&full);
+    let dir = out_dir("restart_bad_files");
+    std::fs::create_dir_all(&dir).unwrap();
+    // A write killed half-way: the bytes of a truncated file.
+    let bytes = std::fs::read(&ck[0]).unwrap();
+    let truncated = dir.join("ckpt_truncated.h5");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    let snapshot = full.join("snapshots/snap_000001.h5");
+    let cases: [(&Path, Vec<&str>, &str); 4] = [
+        (
+            &truncated,
+            vec![STEPS],
+            "not a readable HDF5 file",
+        ),
+        (
+            &snapshot,
+            vec![STEPS],
+            "it has no attribute `next_output`: not a checkpoint (snapshots cannot be restarted from; set output.checkpoint_interval)",
+        ),
+        (
+            &ck[0],
+            vec![STEPS, "particles.spacing=0.002"],
+            "this case makes",
+        ),
+        (
+            &ck[1],
+            vec!["time.end=0.004"],
+            "not before time.end = 0.004 s: raise time.end",
+        ),
+    ];
+    for (k, (file, sets, want)) in cases.iter().enumerate() {
+        let out = out_dir(&format!("restart_bad_{k}"));
+        let (ok, text) = restart(1, "laplace_2d.toml", file, &out, sets);
+        assert!(!ok, "case {k} ran:\n{text}");
+        let line = format!("Error: cannot restart from {}: ", file.display());
+        assert!(text.contains(&line), "case {k}:\n{text}");
+        assert!(text.contains(want), "case {k}: want \"{want}\" in\n{text}");
+        assert!(!out.exists(), "case {k}: output written");
+    }
+    // A leftover temporary file of an interrupted checkpoint write does not disturb the
+    // complete checkpoint beside it.
+    let tmp = ck[1].with_extension("h5.tmp");
+    std::fs::write(&tmp, &bytes[..100]).unwrap();
+    let out = out_dir("restart_beside_tmp");
+    let (ok, text) = restart(1, "laplace_2d.toml", &ck[1], &out, &["time.max_steps=62"]);
+    assert!(ok, "{text}");
+}
