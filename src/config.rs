@@ -222,6 +222,9 @@ pub struct TimeCfg {
     /// Stop after this many steps even before `end` (benchmarks, equivalence tests).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_steps: Option<u64>,
+    /// A fluid particle faster than this stops the run as blown up [m/s]; default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_speed: Option<f64>,
 }
 
 fn default_cfl() -> f64 {
@@ -967,6 +970,9 @@ impl Case {
                     format!("{m} is larger than time.dt_max {}", t.dt_max),
                 ));
             }
+        }
+        if let Some(v) = t.max_speed {
+            pos("time.max_speed", v)?;
         }
         let p = &self.pressure;
         if !(0.0..=1.0).contains(&p.gamma) {

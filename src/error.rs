@@ -43,6 +43,14 @@ pub enum SimError {
         time: f64,
         id: u64,
     },
+    #[error("particle id {id} moves at {speed:.3e} m/s, above time.max_speed {limit:.3e} m/s, at step {step} (t = {time:.6e} s): the flow is blowing up. Reduce time.cfl or time.dt_max, or raise time.max_speed if the speed is physical")]
+    SpeedLimit {
+        id: u64,
+        speed: f64,
+        limit: f64,
+        step: u64,
+        time: f64,
+    },
     #[error("particle id {id} left the domain through {face} at step {step} (t = {time:.6e} s), position {position:?}. {hint}")]
     LeftDomain {
         id: u64,

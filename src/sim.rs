@@ -1504,6 +1504,17 @@ impl<const D: usize> Simulation<D> {
                 continue;
             }
             let u2 = u.norm_squared();
+            if let Some(limit) = self.case.time.max_speed {
+                if u2 > limit * limit {
+                    bad.get_or_insert(SimError::SpeedLimit {
+                        id: p.id[i],
+                        speed: u2.sqrt(),
+                        limit,
+                        step: self.step,
+                        time: self.time,
+                    });
+                }
+            }
             umax = umax.max(u2);
             ke += 0.5 * self.phases.density[p.fluid[i] as usize] * self.volume * u2;
             nf += 1;

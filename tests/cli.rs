@@ -283,6 +283,34 @@ fn blow_up_is_stopped_with_a_diagnosis_and_a_final_snapshot() {
 }
 
 #[test]
+fn a_speed_above_the_bound_stops_the_run_with_a_diagnostic_snapshot() {
+    // The dam-break front passes 1 m/s at t = 0.05 s: with time.max_speed = 1 that is
+    // taken for a blow-up, and the run stops naming the particle, with the state kept.
+    let (ok, text, out) = run_with("dam_break_2d.toml", "speed_bound", &["time.max_speed=1.0"]);
+    assert!(!ok, "the run did not stop:\n{text}");
+    assert!(
+        text.contains("above time.max_speed 1.000e0 m/s") && text.contains("particle id"),
+        "{text}"
+    );
+    let snaps = snapshots(&out);
+    let last = snaps.last().unwrap();
+    let d = last.dim;
+    let vmax = (0..last.kind.len())
+        .filter(|&i| last.kind[i] == 0)
+        .map(|i| {
+            (0..d)
+                .map(|k| last.velocity[i * d + k].powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        vmax > 1.0,
+        "the final snapshot is not the failing state: {vmax} m/s"
+    );
+}
+
+#[test]
 fn particle_leaving_through_an_open_face_is_an_error_naming_it() {
     let (ok, text, _) = run_with(
         "hydrostatic_2d.toml",
