@@ -33,6 +33,7 @@ pub struct CgWork {
     p: Vec<f64>,
     q: Vec<f64>,
     inv_d: Vec<f64>,
+    z: Vec<f64>,
 }
 
 /// Headroom bits of a predicted scale: the terms may grow 16-fold from one iteration to the
@@ -66,6 +67,21 @@ pub fn solve<R: Reduce>(
     reproducible: bool,
     mut refresh: impl FnMut(&mut [f64]),
 ) -> CgStats {
+    if pre != Preconditioner::Jacobi {
+        return solve_general(
+            a,
+            b,
+            x,
+            tol,
+            max_iter,
+            pre,
+            comm,
+            ws,
+            n_bound,
+            reproducible,
+            refresh,
+        );
+    }
     let n = a.nrows();
     let n_ext = x.len();
     let bits = fixed::bits_for(n_bound);
@@ -73,13 +89,9 @@ pub fn solve<R: Reduce>(
     ws.r.resize(n, 0.0);
     ws.p.resize(n_ext, 0.0);
     ws.q.resize(n, 0.0);
-    match pre {
-        Preconditioner::Jacobi => {
-            ws.inv_d.clear();
-            ws.inv_d.extend(a.diag.iter().map(|d| 1.0 / d));
-        }
-    }
-    let CgWork { r, p, q, inv_d } = ws;
+    ws.inv_d.clear();
+    ws.inv_d.extend(a.diag.iter().map(|d| 1.0 / d));
+    let CgWork { r, p, q, inv_d, .. } = ws;
     let inv_d: &[f64] = inv_d;
 
     // r = b - A x, p = M^-1 r; then |b|^2, |r|^2, r.z (two passes: no prediction yet).
@@ -257,6 +269,152 @@ pub fn solve<R: Reduce>(
     st
 }
 
+/// Global sums of K terms per row: reproducible fixed-point sums (two reductions) or f64
+/// chunk partials in chunk order.
+fn dots<const K: usize, R: Reduce>(
+    n: usize,
+    n_bound: u64,
+    reproducible: bool,
+    comm: &R,
+    term: impl Fn(usize) -> [f64; K] + Sync,
+) -> [f64; K] {
+    let parts: Vec<([f64; K], [f64; K])> = (0..n.div_ceil(CH))
+        .into_par_iter()
+        .map(|c| {
+            let mut m = [0.0f64; K];
+            let mut f = [0.0f64; K];
+            for i in c * CH..((c + 1) * CH).min(n) {
+                let t = term(i);
+                for k in 0..K {
+                    m[k] = m[k].max(t[k].abs());
+                    f[k] += t[k];
+                }
+            }
+            (m, f)
+        })
+        .collect();
+    if reproducible {
+        let m = parts.iter().fold([0.0f64; K], |a, b| fixed::max(a, b.0));
+        let m = comm.max_n(m);
+        fixed::exact_sums(n, n_bound, m, comm, term)
+    } else {
+        comm.sum_n(parts.iter().fold([0.0f64; K], |a, b| {
+            let mut o = a;
+            for k in 0..K {
+                o[k] += b.1[k];
+            }
+            o
+        }))
+    }
+}
+
+/// Preconditioned CG with a preconditioner applied as its own pass (`Preconditioner::
+/// apply`), for the preconditioners other than Jacobi (whose loops `solve` fuses).
+#[allow(clippy::too_many_arguments)]
+fn solve_general<R: Reduce>(
+    a: &CsrMatrix,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iter: usize,
+    pre: Preconditioner,
+    comm: &R,
+    ws: &mut CgWork,
+    n_bound: u64,
+    reproducible: bool,
+    mut refresh: impl FnMut(&mut [f64]),
+) -> CgStats {
+    let n = a.nrows();
+    let n_ext = x.len();
+    let mut st = CgStats::default();
+    ws.r.resize(n, 0.0);
+    ws.z.resize(n, 0.0);
+    ws.p.resize(n_ext, 0.0);
+    ws.q.resize(n, 0.0);
+    let CgWork { r, p, q, z, .. } = ws;
+    {
+        let xs: &[f64] = x;
+        r.par_iter_mut()
+            .enumerate()
+            .for_each(|(i, ri)| *ri = b[i] - a.row_times(i, xs));
+    }
+    pre.apply(a, r, z);
+    let [bb, rr0, rz0] = {
+        let (rs, zs): (&[f64], &[f64]) = (r, z);
+        dots(n, n_bound, reproducible, comm, |i| {
+            [b[i] * b[i], rs[i] * rs[i], rs[i] * zs[i]]
+        })
+    };
+    if bb == 0.0 {
+        x[..n].iter_mut().for_each(|v| *v = 0.0);
+        st.converged = true;
+        return st;
+    }
+    let bnorm = bb.sqrt();
+    st.residual = rr0.sqrt() / bnorm;
+    if st.residual < tol {
+        st.converged = true;
+        return st;
+    }
+    p[..n].copy_from_slice(z);
+    let mut rz = rz0;
+    let bytes = a.matvec_bytes() as f64;
+    for it in 1..=max_iter {
+        let t0 = Instant::now();
+        refresh(&mut p[..]);
+        st.refresh_seconds += t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        {
+            let ps: &[f64] = p;
+            q.par_iter_mut()
+                .enumerate()
+                .for_each(|(i, qi)| *qi = a.row_times(i, ps));
+        }
+        st.matvec_seconds += t0.elapsed().as_secs_f64();
+        st.matvec_bytes += bytes;
+        let [pq] = {
+            let (ps, qs): (&[f64], &[f64]) = (p, q);
+            dots(n, n_bound, reproducible, comm, |i| [ps[i] * qs[i]])
+        };
+        let alpha = rz / pq;
+        {
+            let (ps, qs): (&[f64], &[f64]) = (p, q);
+            x[..n]
+                .par_iter_mut()
+                .zip(r.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (xi, ri))| {
+                    *xi += alpha * ps[i];
+                    *ri -= alpha * qs[i];
+                });
+        }
+        pre.apply(a, r, z);
+        let [rr, rz_new] = {
+            let (rs, zs): (&[f64], &[f64]) = (r, z);
+            dots(n, n_bound, reproducible, comm, |i| {
+                [rs[i] * rs[i], rs[i] * zs[i]]
+            })
+        };
+        st.iterations = it;
+        st.residual = rr.sqrt() / bnorm;
+        if st.residual < tol {
+            st.converged = true;
+            return st;
+        }
+        if !st.residual.is_finite() {
+            return st;
+        }
+        let beta = rz_new / rz;
+        rz = rz_new;
+        let zs: &[f64] = z;
+        p[..n]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, pi)| *pi = zs[i] + beta * *pi);
+    }
+    st
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -320,5 +478,33 @@ mod tests {
             |_| {},
         );
         assert_eq!(st2.iterations, 0);
+        // Block SSOR: the same solution in fewer iterations.
+        let mut y = vec![0.0; n];
+        let st3 = solve(
+            &m,
+            &b,
+            &mut y,
+            1e-10,
+            5000,
+            Preconditioner::Ssor,
+            &comm,
+            &mut ws,
+            n as u64,
+            true,
+            |_| {},
+        );
+        assert!(st3.converged, "{st3:?}");
+        let err = y
+            .iter()
+            .zip(&xs)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(err < 1e-6, "max error {err} with SSOR");
+        assert!(
+            st3.iterations * 3 < st.iterations * 2,
+            "SSOR {} iterations against Jacobi {}",
+            st3.iterations,
+            st.iterations
+        );
     }
 }
