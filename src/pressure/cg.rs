@@ -298,12 +298,11 @@ fn dots<const K: usize, R: Reduce>(
         let m = comm.max_n(m);
         fixed::exact_sums(n, n_bound, m, comm, term)
     } else {
-        comm.sum_n(parts.iter().fold([0.0f64; K], |a, b| {
-            let mut o = a;
-            for k in 0..K {
-                o[k] += b.1[k];
+        comm.sum_n(parts.iter().fold([0.0f64; K], |mut a, b| {
+            for (o, v) in a.iter_mut().zip(&b.1) {
+                *o += v;
             }
-            o
+            a
         }))
     }
 }
