@@ -330,6 +330,7 @@ fn solve_general<R: Reduce>(
     ws.z.resize(n, 0.0);
     ws.p.resize(n_ext, 0.0);
     ws.q.resize(n, 0.0);
+    let factors = pre.setup(a);
     let CgWork { r, p, q, z, .. } = ws;
     {
         let xs: &[f64] = x;
@@ -337,7 +338,7 @@ fn solve_general<R: Reduce>(
             .enumerate()
             .for_each(|(i, ri)| *ri = b[i] - a.row_times(i, xs));
     }
-    pre.apply(a, r, z);
+    pre.apply(a, &factors, r, z);
     let [bb, rr0, rz0] = {
         let (rs, zs): (&[f64], &[f64]) = (r, z);
         dots(n, n_bound, reproducible, comm, |i| {
@@ -387,7 +388,7 @@ fn solve_general<R: Reduce>(
                     *ri -= alpha * qs[i];
                 });
         }
-        pre.apply(a, r, z);
+        pre.apply(a, &factors, r, z);
         let [rr, rz_new] = {
             let (rs, zs): (&[f64], &[f64]) = (r, z);
             dots(n, n_bound, reproducible, comm, |i| {
