@@ -182,9 +182,16 @@ fn laplace_jump(out: &std::path::Path, t0: f64) -> (f64, f64) {
         let r = |i: usize| {
             ((s.position[i * d] - c[0]).powi(2) + (s.position[i * d + 1] - c[1]).powi(2)).sqrt()
         };
+        // The median as scripts/laplace.py (numpy) takes it: the mean of the two middle
+        // values of an even count.
         let median = |mut v: Vec<f64>| {
             v.sort_by(|a, b| a.total_cmp(b));
-            v[v.len() / 2]
+            let m = v.len() / 2;
+            if v.len() % 2 == 0 {
+                0.5 * (v[m - 1] + v[m])
+            } else {
+                v[m]
+            }
         };
         let inside: Vec<f64> = water
             .iter()
