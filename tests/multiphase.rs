@@ -187,7 +187,7 @@ fn laplace_jump(out: &std::path::Path, t0: f64) -> (f64, f64) {
         let median = |mut v: Vec<f64>| {
             v.sort_by(|a, b| a.total_cmp(b));
             let m = v.len() / 2;
-            if v.len() % 2 == 0 {
+            if v.len().is_multiple_of(2) {
                 0.5 * (v[m - 1] + v[m])
             } else {
                 v[m]
