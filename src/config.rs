@@ -40,6 +40,8 @@ pub struct Case {
     #[serde(default)]
     pub surface_tension: SurfaceTensionCfg,
     #[serde(default)]
+    pub shifting: ShiftingCfg,
+    #[serde(default)]
     pub output: OutputCfg,
     #[serde(default)]
     pub parallel: ParallelCfg,
@@ -333,6 +335,35 @@ impl Default for PressureCfg {
             reproducible: true,
             gradient_correction: true,
             free_surface: default_free_surface(),
+        }
+    }
+}
+
+/// Particle shifting after the correction (shifting.rs).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShiftingCfg {
+    /// "off" (the default) | "lind" (Fickian shifting down the number-density gradient,
+    /// tangential only at interfaces between fluids).
+    #[serde(default = "default_shifting_model")]
+    pub model: String,
+    /// Dimensionless strength A: dr_i = -A d_p^2 grad(n)_i / n0 per step.
+    #[serde(default = "default_shifting_coefficient")]
+    pub coefficient: f64,
+}
+
+fn default_shifting_model() -> String {
+    "off".into()
+}
+fn default_shifting_coefficient() -> f64 {
+    0.05
+}
+
+impl Default for ShiftingCfg {
+    fn default() -> Self {
+        ShiftingCfg {
+            model: default_shifting_model(),
+            coefficient: default_shifting_coefficient(),
         }
     }
 }
@@ -1111,6 +1142,22 @@ impl Case {
                     "unknown model \"{}\"; available: \"potential\", \"csf\", \"none\"",
                     st.model
                 ),
+            ));
+        }
+        let sh = &self.shifting;
+        if !["off", "lind"].contains(&sh.model.as_str()) {
+            return Err(inv(
+                "shifting.model".into(),
+                format!(
+                    "unknown model \"{}\"; available: \"off\", \"lind\"",
+                    sh.model
+                ),
+            ));
+        }
+        if !(sh.coefficient >= 0.0 && sh.coefficient <= 1.0) {
+            return Err(inv(
+                "shifting.coefficient".into(),
+                format!("must lie in [0, 1], got {}", sh.coefficient),
             ));
         }
         if !["corrected", "morris"].contains(&st.curvature.as_str()) {

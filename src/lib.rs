@@ -18,6 +18,7 @@ pub mod output;
 pub mod particles;
 pub mod pressure;
 pub mod scene;
+pub mod shifting;
 pub mod sim;
 pub mod surface_tension;
 pub mod timers;

@@ -25,6 +25,7 @@ use crate::pressure::gradient::PressureGradient;
 use crate::pressure::ppe::{PpeInputs, PpeSystem};
 use crate::pressure::{self, GradientScheme, PpeParams, Preconditioner, SourceScheme};
 use crate::scene::{Scene, SceneCounts};
+use crate::shifting::Shifting;
 use crate::surface_tension::{PotentialTension, TensionInputs};
 use crate::timers::{Phase, Timers, PHASES};
 use crate::timestep::DtLimits;
@@ -232,6 +233,8 @@ pub struct Simulation<const D: usize> {
     csf: Option<Csf>,
     /// Which walls are free-slip (walls.rs).
     friction: WallFriction<D>,
+    /// Particle shifting after the correction (shifting.rs), if on.
+    shifting: Option<Shifting>,
     /// Colour normals of each of the CSF's fluids, on owned and ghost particles.
     normals: Vec<Vec<Vector<D>>>,
     /// Each particle's band weight and tension (`PotentialTension::particle_band`).
@@ -449,6 +452,12 @@ impl<const D: usize> Simulation<D> {
             tension,
             csf,
             friction: WallFriction::new(&case)?,
+            shifting: (case.shifting.model == "lind").then_some(Shifting {
+                coefficient: case.shifting.coefficient,
+                dp,
+                re,
+                n0: consts.n0,
+            }),
             normals: Vec::new(),
             band: Vec::new(),
             sigma: Vec::new(),
@@ -1206,6 +1215,37 @@ impl<const D: usize> Simulation<D> {
                 self.p.pos[i] += du * dt;
             }
         });
+        // 8. Particle shifting (shifting.rs), at the corrected positions of the ghosts too.
+        if let Some(sh) = self.shifting {
+            timers.time(Phase::Halo, || {
+                self.halo
+                    .forward_vectors(comm, n_owned, &mut self.p.pos, true)
+            });
+            timers.time(Phase::Correct, || {
+                let (pos, kind, fluid, surface, list) = (
+                    &self.p.pos,
+                    &self.p.kind,
+                    &self.p.fluid,
+                    &self.surface,
+                    &self.list,
+                );
+                self.scratch[..n_owned]
+                    .par_iter_mut()
+                    .enumerate()
+                    .with_min_len(MIN_LEN)
+                    .for_each(|(i, dr)| {
+                        *dr = if kind[i] == Kind::Fluid {
+                            sh.shift(i, pos, kind, fluid, surface, list)
+                        } else {
+                            Vector::<D>::zeros()
+                        };
+                    });
+                for i in 0..n_owned {
+                    let dr = self.scratch[i];
+                    self.p.pos[i] += dr;
+                }
+            });
+        }
         self.time += dt;
         self.step += 1;
         self.last_dt = dt;
