@@ -106,6 +106,20 @@ fn frequent_rebalancing_on_four_ranks_matches_one_rank() {
 }
 
 #[test]
+fn shifting_and_free_slip_on_two_ranks_match_one_rank() {
+    // The Hysing bubble: particle shifting at the ghosts' corrected positions, free-slip
+    // side walls.
+    compare_with(
+        "hysing_2d.toml",
+        "equiv_hysing",
+        2,
+        60,
+        0.025,
+        &["particles.spacing=0.025"],
+    );
+}
+
+#[test]
 fn periodic_vertical_axis_on_two_and_four_ranks_matches_one_rank() {
     // The falling film: the first and last rank are neighbours across the vertical ring.
     compare("channel_2d.toml", "equiv_channel", 2, 100, 0.001);
