@@ -134,6 +134,39 @@ impl Output {
         self.first_index = index;
     }
 
+    /// Writes the HDF5 file `tmp` collectively, then (rank 0) renames it to `fin`. Every rank
+    /// has closed the file, and every rank's rows are in, before it is renamed; otherwise all
+    /// ranks report the first failure and the temporary file stays.
+    #[allow(clippy::too_many_arguments)]
+    fn write_h5_renamed(
+        &mut self,
+        comm: &Comm,
+        tmp: &Path,
+        fin: &Path,
+        step: u64,
+        time: f64,
+        s: &SnapshotData,
+        extra: Option<&CheckpointExtra>,
+    ) -> Result<(), OutputError> {
+        let result = write_h5(comm, tmp, step, time, s, extra);
+        comm.barrier();
+        if let Some((rank, msg)) = comm.first_failure(result.err().map(|e| e.to_string())) {
+            return Err(OutputError::Hdf5 {
+                path: tmp.display().to_string(),
+                msg: if comm.size() > 1 {
+                    format!("on rank {rank}: {msg}")
+                } else {
+                    msg
+                },
+            });
+        }
+        if self.root {
+            fs::rename(tmp, fin).map_err(io_err(fin))?;
+            self.bytes_written += fs::metadata(fin).map(|m| m.len()).unwrap_or(0);
+        }
+        Ok(())
+    }
+
     /// Writes `checkpoints/ckpt_<step>.h5` through a temporary name, then removes all but
     /// the newest `CHECKPOINTS_KEPT` checkpoints. Collective.
     pub fn write_checkpoint(
@@ -152,21 +185,8 @@ impl Output {
         let name = format!("ckpt_{step:012}.h5");
         let fin = dir.join(&name);
         let tmp = dir.join(format!("{name}.tmp"));
-        let result = write_h5(comm, &tmp, step, time, s, Some(extra));
-        comm.barrier();
-        if let Some((rank, msg)) = comm.first_failure(result.err().map(|e| e.to_string())) {
-            return Err(OutputError::Hdf5 {
-                path: tmp.display().to_string(),
-                msg: if comm.size() > 1 {
-                    format!("on rank {rank}: {msg}")
-                } else {
-                    msg
-                },
-            });
-        }
+        self.write_h5_renamed(comm, &tmp, &fin, step, time, s, Some(extra))?;
         if self.root {
-            fs::rename(&tmp, &fin).map_err(io_err(&fin))?;
-            self.bytes_written += fs::metadata(&fin).map(|m| m.len()).unwrap_or(0);
             let mut old: Vec<PathBuf> = fs::read_dir(&dir)
                 .map_err(io_err(&dir))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
@@ -210,24 +230,7 @@ impl Output {
         let name = format!("snap_{index:06}.h5");
         let fin = self.dir.join("snapshots").join(&name);
         let tmp = self.dir.join("snapshots").join(format!("{name}.tmp"));
-        let result = write_h5(comm, &tmp, step, time, s, None);
-        // Every rank has closed the file, and every rank's rows are in, before it is renamed;
-        // otherwise all ranks report the first failure and the temporary file stays.
-        comm.barrier();
-        if let Some((rank, msg)) = comm.first_failure(result.err().map(|e| e.to_string())) {
-            return Err(OutputError::Hdf5 {
-                path: tmp.display().to_string(),
-                msg: if comm.size() > 1 {
-                    format!("on rank {rank}: {msg}")
-                } else {
-                    msg
-                },
-            });
-        }
-        if self.root {
-            fs::rename(&tmp, &fin).map_err(io_err(&fin))?;
-            self.bytes_written += fs::metadata(&fin).map(|m| m.len()).unwrap_or(0);
-        }
+        self.write_h5_renamed(comm, &tmp, &fin, step, time, s, None)?;
         self.snaps.push(SnapRecord {
             time,
             file: format!("snapshots/{name}"),

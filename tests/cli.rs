@@ -436,19 +436,7 @@ fn a_free_slip_wall_lets_the_film_fall_freely() {
     let avg = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let lag = (avg(&near) - avg(&far)).abs() / avg(&far).abs();
     assert!(lag < 0.005, "the wall layer lags the bulk by {lag}");
-    // A slip face must carry a wall.
-    let case = root().join("cases/channel_2d.toml");
-    let (ok, text) = mpsflow(&[
-        "check",
-        case.to_str().unwrap(),
-        "--set",
-        "walls.slip=[\"-y\"]",
-    ]);
-    assert!(!ok);
-    assert!(
-        text.contains("walls.slip") && text.contains("face \"-y\" has no wall"),
-        "{text}"
-    );
+    // (A slip face without a wall: tests/bad_cases/bad_slip_face.toml.)
 }
 
 #[test]
