@@ -54,6 +54,11 @@ fn err(path: &Path, msg: impl std::fmt::Display) -> SimError {
 }
 
 impl Checkpoint {
+    /// A restart error about this checkpoint.
+    pub fn error(&self, msg: impl std::fmt::Display) -> SimError {
+        err(&self.path, msg)
+    }
+
     /// Opens a checkpoint and reads its header; a file that is not a complete checkpoint
     /// (a snapshot, a truncated or foreign file) is an error that says so.
     pub fn open(path: &Path) -> Result<Checkpoint, SimError> {

@@ -1720,10 +1720,7 @@ impl<const D: usize> Simulation<D> {
     /// uninterrupted run takes), time, step, A0 and the output schedule. Any number of
     /// ranks. Collective.
     pub fn restore(&mut self, ck: &Checkpoint, comm: &Comm) -> Result<(), SimError> {
-        let fail = |msg: String| SimError::Restart {
-            path: ck.path.display().to_string(),
-            msg,
-        };
+        let fail = |msg: String| ck.error(msg);
         if ck.dim != D || ck.total as u64 != self.total {
             return Err(fail(format!(
                 "it holds {} particles in {}D, this case makes {} in {D}D: restart with the case the checkpoint was written from",
@@ -1808,10 +1805,7 @@ impl<const D: usize> Simulation<D> {
                 }
             }
         })?;
-        let fail = |msg: String| SimError::Restart {
-            path: ck.path.display().to_string(),
-            msg,
-        };
+        let fail = |msg: String| ck.error(msg);
         if let Some(id) = mismatch {
             return Err(fail(format!(
                 "particle id {id} has another fluid or kind in this case: restart with the case the checkpoint was written from"

@@ -367,21 +367,27 @@ fn pnd_source_clamping_and_compressibility_run() {
     assert!(pmax > 1000.0 && pmax < 10_000.0, "bottom pressure {pmax}");
 }
 
-#[test]
-fn falling_film_on_a_periodic_axis_follows_the_stokes_layer() {
-    // cases/channel_2d.toml: mean velocity g t (1 - c sqrt(nu t) / h), c = 4 / (3 sqrt(pi)).
-    let (ok, text, out) = run_with("channel_2d.toml", "channel", &[]);
+/// Runs cases/channel_2d.toml; its last snapshot, the fluid particles in it and their mean
+/// vertical velocity.
+fn falling_film(name: &str, sets: &[&str]) -> (Snapshot, Vec<usize>, f64) {
+    let (ok, text, out) = run_with("channel_2d.toml", name, sets);
     assert!(ok, "{text}");
-    let snaps = snapshots(&out);
-    let last = snaps.last().expect("snapshot");
+    let last = snapshots(&out).pop().expect("snapshot");
     let d = last.dim;
     let fluid: Vec<usize> = (0..last.kind.len())
         .filter(|&i| last.kind[i] == 0)
         .collect();
+    let mean = fluid.iter().map(|&i| last.velocity[i * d + 1]).sum::<f64>() / fluid.len() as f64;
+    (last, fluid, mean)
+}
+
+#[test]
+fn falling_film_on_a_periodic_axis_follows_the_stokes_layer() {
+    // cases/channel_2d.toml: mean velocity g t (1 - c sqrt(nu t) / h), c = 4 / (3 sqrt(pi)).
+    let (last, fluid, mean) = falling_film("channel", &[]);
+    let d = last.dim;
     assert_eq!(fluid.len(), 12 * 40, "fluid particles lost or gained");
     let (g, nu, h, t) = (9.81, 1.0e-4, 0.012, last.time);
-    let mean: f64 =
-        fluid.iter().map(|&i| last.velocity[i * d + 1]).sum::<f64>() / fluid.len() as f64;
     let c = 4.0 / (3.0 * std::f64::consts::PI.sqrt());
     let want = -g * t * (1.0 - c * (nu * t).sqrt() / h);
     let err = (mean - want).abs() / want.abs();
@@ -401,21 +407,9 @@ fn falling_film_on_a_periodic_axis_follows_the_stokes_layer() {
 fn a_free_slip_wall_lets_the_film_fall_freely() {
     // cases/channel_2d.toml with the wall at x = 0 free-slip: no Stokes layer, so the film
     // falls at g t (the no-slip film above lags by 4/(3 sqrt(pi)) sqrt(nu t)/h = 3.4%).
-    let (ok, text, out) = run_with(
-        "channel_2d.toml",
-        "channel_slip",
-        &["walls.slip=[\"-x\", \"+x\"]"],
-    );
-    assert!(ok, "{text}");
-    let snaps = snapshots(&out);
-    let last = snaps.last().expect("snapshot");
+    let (last, fluid, mean) = falling_film("channel_slip", &["walls.slip=[\"-x\", \"+x\"]"]);
     let d = last.dim;
-    let fluid: Vec<usize> = (0..last.kind.len())
-        .filter(|&i| last.kind[i] == 0)
-        .collect();
     let t = last.time;
-    let mean: f64 =
-        fluid.iter().map(|&i| last.velocity[i * d + 1]).sum::<f64>() / fluid.len() as f64;
     let want = -9.81 * t;
     let err = (mean - want).abs() / want.abs();
     eprintln!(
