@@ -51,6 +51,39 @@ fn err(path: &Path, msg: impl std::fmt::Display) -> SimError {
     }
 }
 
+/// The newest complete checkpoint of the run in `dir` (`mpsflow run --resume DIR`): the
+/// `checkpoints/ckpt_<step>.h5` with the highest step (a `.tmp` left by an interrupted write
+/// is not one).
+pub fn newest_in(dir: &Path) -> Result<PathBuf, SimError> {
+    if !dir.is_dir() {
+        return Err(err(dir, "no such directory"));
+    }
+    let cdir = dir.join("checkpoints");
+    let none = || {
+        err(
+            dir,
+            "it has no complete checkpoint (checkpoints/ckpt_*.h5): only a run with output.checkpoint_interval > 0 can be resumed",
+        )
+    };
+    let entries = std::fs::read_dir(&cdir).map_err(|_| none())?;
+    let mut best: Option<(u64, PathBuf)> = None;
+    for e in entries.flatten() {
+        let path = e.path();
+        let step = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .and_then(|n| n.strip_prefix("ckpt_"))
+            .and_then(|n| n.strip_suffix(".h5"))
+            .and_then(|n| n.parse::<u64>().ok());
+        if let Some(step) = step {
+            if best.as_ref().is_none_or(|(b, _)| step > *b) {
+                best = Some((step, path));
+            }
+        }
+    }
+    best.map(|(_, p)| p).ok_or_else(none)
+}
+
 impl Checkpoint {
     /// A restart error about this checkpoint.
     pub fn error(&self, msg: impl std::fmt::Display) -> SimError {

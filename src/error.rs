@@ -99,4 +99,6 @@ pub enum OutputError {
     Io { path: String, cause: std::io::Error },
     #[error("HDF5 error writing {path}: {msg}")]
     Hdf5 { path: String, msg: String },
+    #[error("cannot resume the run in {dir}: {msg}")]
+    Resume { dir: String, msg: String },
 }

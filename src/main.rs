@@ -14,6 +14,7 @@ mpsflow: multiphase MPS fluid solver
 USAGE:
     mpsflow run CASE.toml [--out DIR] [--set KEY=VALUE ...] [--force] [--threads N] [--quiet]
                           [--restart CHECKPOINT.h5]
+    mpsflow run [CASE.toml] --resume DIR [--set KEY=VALUE ...] [--threads N] [--quiet]
     mpsflow check CASE.toml [--set KEY=VALUE ...]
 
 OPTIONS:
@@ -25,6 +26,9 @@ OPTIONS:
     --quiet            no progress lines
     --restart FILE     continue from a checkpoint (output.checkpoint_interval) on any number of
                        ranks; pass the case it was written from (its time.end may be raised)
+    --resume DIR       continue the run in DIR from its newest checkpoint, writing on into DIR:
+                       its statistics and snapshots after that checkpoint are replaced by the
+                       continued run's. CASE defaults to DIR/case.toml
 ";
 
 struct Args {
@@ -36,6 +40,8 @@ struct Args {
     threads: Option<usize>,
     quiet: bool,
     restart: Option<PathBuf>,
+    /// `--resume DIR`: the run in DIR goes on in DIR.
+    resume: Option<PathBuf>,
 }
 
 fn parse_args() -> Result<Args> {
@@ -62,6 +68,7 @@ fn parse_args() -> Result<Args> {
         threads: None,
         quiet: false,
         restart: None,
+        resume: None,
     };
     let mut case = None;
     while let Some(arg) = it.next() {
@@ -75,6 +82,7 @@ fn parse_args() -> Result<Args> {
             "--force" => a.force = true,
             "--quiet" => a.quiet = true,
             "--restart" => a.restart = Some(PathBuf::from(value("--restart")?)),
+            "--resume" => a.resume = Some(PathBuf::from(value("--resume")?)),
             "--threads" => {
                 let v = value("--threads")?;
                 let n: usize =
@@ -93,10 +101,20 @@ fn parse_args() -> Result<Args> {
             }
         }
     }
-    a.case = case.with_context(|| format!("no case file given\n\n{USAGE}"))?;
-    if a.command == "check" && a.restart.is_some() {
-        bail!("`check` runs nothing: --restart applies to `run`");
+    if a.command == "check" && (a.restart.is_some() || a.resume.is_some()) {
+        bail!("`check` runs nothing: --restart and --resume apply to `run`");
     }
+    if let Some(dir) = &a.resume {
+        if a.restart.is_some() || a.out.is_some() || a.force {
+            bail!("--resume DIR continues the run in DIR from its newest checkpoint: it takes no --restart, --out or --force (to continue into another directory, use --restart FILE --out NEW_DIR)");
+        }
+        a.restart = Some(mpsflow::checkpoint::newest_in(dir)?);
+        a.out = Some(dir.clone());
+        if case.is_none() {
+            case = Some(dir.join("case.toml"));
+        }
+    }
+    a.case = case.with_context(|| format!("no case file given\n\n{USAGE}"))?;
     if a.command == "check" && (a.out.is_some() || a.force) {
         bail!("`check` writes nothing: --out and --force apply to `run`");
     }
@@ -145,6 +163,7 @@ fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
         out_dir: out_dir.clone(),
         force: args.force,
         quiet: args.quiet,
+        in_place: args.resume.is_some(),
     };
     let summary = sim.run(comm, &opts)?;
     if comm.is_root() {

@@ -106,6 +106,8 @@ pub struct Output {
     /// Rank 0 writes the text files and the index.
     root: bool,
     snaps: Vec<SnapRecord>,
+    /// Snapshots of the earlier legs of a run resumed in place, listed in the index first.
+    earlier: Vec<SnapRecord>,
     /// Index of the first snapshot of this run (a restart continues the numbering).
     first_index: usize,
     stats: Option<BufWriter<fs::File>>,
@@ -123,6 +125,7 @@ impl Output {
             dim,
             root,
             snaps: Vec::new(),
+            earlier: Vec::new(),
             first_index: 0,
             stats: None,
             bytes_written: 0,
@@ -251,7 +254,7 @@ impl Output {
         x.push_str(
             "  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n",
         );
-        for s in &self.snaps {
+        for s in self.earlier.iter().chain(&self.snaps) {
             let n = s.n;
             let item = |field: &str, dims: &str, ty: &str, prec: usize| {
                 format!(
@@ -291,6 +294,120 @@ impl Output {
         fs::write(&tmp, x).map_err(io_err(&tmp))?;
         fs::rename(&tmp, &fin).map_err(io_err(&fin))?;
         Ok(())
+    }
+
+    /// Takes over the output of an earlier run in this directory for `--resume`, from its
+    /// checkpoint at `step` with `next_index` snapshots written before it: `stats.csv` keeps
+    /// its header and the rows up to `step` and is appended to; the snapshots numbered
+    /// `next_index` on (written after the checkpoint, by a run that was then stopped) are
+    /// removed, the earlier ones stay in the XDMF index. Nothing is changed when the
+    /// directory's statistics do not belong to this case or lack rows up to the checkpoint.
+    /// Collective (rank 0 does the work; the others only learn the numbering).
+    pub fn continue_in_place(
+        &mut self,
+        header: &[String],
+        step: u64,
+        next_index: usize,
+    ) -> Result<(), OutputError> {
+        self.first_index = next_index;
+        if !self.root {
+            return Ok(());
+        }
+        let refuse = |msg: String| OutputError::Resume {
+            dir: self.dir.display().to_string(),
+            msg,
+        };
+        let p = self.dir.join("stats.csv");
+        let text = fs::read_to_string(&p).map_err(io_err(&p))?;
+        let mut lines = text.lines();
+        let head = header.join(",");
+        if lines.next() != Some(head.as_str()) {
+            return Err(refuse(
+                "its stats.csv has other columns than this case makes: resume with the case the run was made with".into(),
+            ));
+        }
+        let mut kept = format!("{head}\n");
+        let mut last = None;
+        for line in lines {
+            let s = line.split(',').next().and_then(|s| s.parse::<u64>().ok());
+            match s {
+                Some(s) if s <= step => {
+                    kept.push_str(line);
+                    kept.push('\n');
+                    last = Some(s);
+                }
+                // Rows after the checkpoint, and a row cut short by the stop, go.
+                _ => {}
+            }
+        }
+        if last != Some(step) {
+            return Err(refuse(format!(
+                "its stats.csv ends at step {} before the checkpoint's step {step}: continue with --restart into another --out",
+                last.map_or("none".to_string(), |s| s.to_string())
+            )));
+        }
+        // The snapshots: read those to keep before anything is removed.
+        let sdir = self.dir.join("snapshots");
+        let mut earlier = Vec::new();
+        let mut stale = Vec::new();
+        for e in fs::read_dir(&sdir).map_err(io_err(&sdir))? {
+            let path = e.map_err(io_err(&sdir))?.path();
+            let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
+                continue;
+            };
+            let Some(rest) = name.strip_prefix("snap_") else {
+                continue;
+            };
+            let (digits, tmp) = match (rest.strip_suffix(".h5"), rest.strip_suffix(".h5.tmp")) {
+                (Some(d), _) => (d, false),
+                (_, Some(d)) => (d, true),
+                _ => continue,
+            };
+            let Ok(index) = digits.parse::<usize>() else {
+                continue;
+            };
+            if tmp || index >= next_index {
+                stale.push(path);
+                continue;
+            }
+            let unreadable = |e: hdf5::Error| {
+                refuse(format!(
+                    "its snapshot {} cannot be read ({e}); move it away to resume without it",
+                    path.display()
+                ))
+            };
+            let f = hdf5::File::open(&path).map_err(unreadable)?;
+            let time = f
+                .attr("time")
+                .and_then(|a| a.read_scalar::<f64>())
+                .map_err(unreadable)?;
+            let n = f
+                .dataset("id")
+                .map(|d| d.shape().first().copied().unwrap_or(0))
+                .map_err(unreadable)?;
+            earlier.push((
+                index,
+                SnapRecord {
+                    time,
+                    file: format!("snapshots/{name}"),
+                    n,
+                },
+            ));
+        }
+        earlier.sort_by_key(|(i, _)| *i);
+        self.earlier = earlier.into_iter().map(|(_, r)| r).collect();
+        let tmp = self.dir.join("stats.csv.tmp");
+        fs::write(&tmp, kept).map_err(io_err(&tmp))?;
+        fs::rename(&tmp, &p).map_err(io_err(&p))?;
+        for path in stale {
+            fs::remove_file(&path).map_err(io_err(&path))?;
+        }
+        let f = fs::OpenOptions::new()
+            .append(true)
+            .open(&p)
+            .map_err(io_err(&p))?;
+        self.stats = Some(BufWriter::new(f));
+        self.write_xdmf()
     }
 
     /// Appends one row to `stats.csv`, writing the header first (rank 0 only).

@@ -46,6 +46,9 @@ pub struct RunOptions {
     pub force: bool,
     /// No progress lines (the summary is still printed).
     pub quiet: bool,
+    /// `--resume`: the run restored from a checkpoint of `out_dir` goes on writing there
+    /// (`Output::continue_in_place`) instead of into a new directory.
+    pub in_place: bool,
 }
 
 /// What `mpsflow check` reports, and the start-up banner of a run.
@@ -1742,6 +1745,10 @@ impl<const D: usize> Simulation<D> {
                 "a checkpoint without the search positions of its step".into(),
             ));
         }
+        // The statistics up to this step are on disk before the checkpoint is: a run
+        // resumed in place from it (`--resume`) finds every row it keeps.
+        let r = out.flush().map_err(SimError::from);
+        agree(comm, r)?;
         let (data, search) = self.gather(comm, Some(&self.search_copy));
         let case = if comm.is_root() {
             self.case.to_toml()?.into_bytes()
@@ -1793,6 +1800,12 @@ impl<const D: usize> Simulation<D> {
             return Err(fail(format!(
                 "it is at t = {} s, not before time.end = {} s: raise time.end (--set time.end=...)",
                 ck.time, self.case.time.end
+            )));
+        }
+        if let Some(max) = self.case.time.max_steps.filter(|&m| ck.step >= m) {
+            return Err(fail(format!(
+                "it is at step {}, not before time.max_steps = {max}: raise time.max_steps (--set time.max_steps=...)",
+                ck.step
             )));
         }
         // This rank's share of the rows, read once; the passes fetch rows from the shares.
@@ -1957,20 +1970,28 @@ impl<const D: usize> Simulation<D> {
         timers: &mut Timers,
     ) -> Result<(Output, Result<(), SimError>), SimError> {
         let dir = opts.out_dir.clone();
-        let r = if comm.is_root() {
+        let in_place = opts.in_place && self.resume.is_some();
+        let r = if comm.is_root() && !in_place {
             prepare_dir(&dir, opts.force).map_err(SimError::from)
         } else {
             Ok(())
         };
         agree(comm, r)?;
         let mut out = Output::new(&dir, D, comm.is_root());
+        let header = self.stats_header();
+        if let (true, Some(r)) = (in_place, self.resume) {
+            // Before case.toml is rewritten: a refusal leaves the directory as it was.
+            let res = out
+                .continue_in_place(&header, self.step, r.snapshots)
+                .map_err(SimError::from);
+            agree(comm, res)?;
+        }
         let r = self
             .case
             .to_toml()
             .map_err(SimError::from)
             .and_then(|t| out.write_text("case.toml", &t).map_err(SimError::from));
         agree(comm, r)?;
-        let header = self.stats_header();
         let end = self.case.time.end;
         let interval = self.case.output.interval;
         let dt_min = self

@@ -168,3 +168,91 @@ fn bad_checkpoints_are_refused_with_the_cause() {
     let (ok, text) = restart(1, "laplace_2d.toml", &ck[1], &out, &["time.max_steps=62"]);
     assert!(ok, "{text}");
 }
+
+/// Runs `mpsflow run --resume DIR` (the case from DIR/case.toml) on `np` ranks.
+fn resume(np: usize, dir: &Path, extra: &[&str]) -> (bool, String) {
+    let mut args: Vec<&str> = vec!["run", "--resume", dir.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    if np > 1 {
+        args.extend(["--threads", "1"]);
+        mpirun(np, &args)
+    } else {
+        mpsflow(&args)
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let p = e.unwrap().path();
+        let q = to.join(p.file_name().unwrap());
+        if p.is_dir() {
+            copy_dir(&p, &q);
+        } else {
+            std::fs::copy(&p, &q).unwrap();
+        }
+    }
+}
+
+#[test]
+fn a_run_resumed_in_place_continues_its_own_output() {
+    // A run stopped after its checkpoint of step 53, with the rows and snapshots it wrote
+    // up to step 60 and a statistics row cut short: the copy of a finished run without its
+    // last checkpoint.
+    let full = out_dir("resume_full");
+    run_case("laplace_2d.toml", &full, &[STEPS, CKPT, OUT]);
+    let dir = out_dir("resume_dir");
+    copy_dir(&full, &dir);
+    let ck = checkpoints(&dir);
+    std::fs::remove_file(ck.last().unwrap()).unwrap();
+    let mut stats = std::fs::OpenOptions::new()
+        .append(true)
+        .open(dir.join("stats.csv"))
+        .unwrap();
+    std::io::Write::write_all(&mut stats, b"61,4.4").unwrap();
+    drop(stats);
+    // Resumed on two ranks, in place: the statistics, the index and the last snapshot are
+    // those of the uninterrupted run.
+    let (ok, text) = resume(2, &dir, &["--set", STEPS]);
+    assert!(ok, "{text}");
+    assert!(text.contains("step 53"), "{text}");
+    let read = |p: &Path| std::fs::read_to_string(p).unwrap();
+    assert_eq!(read(&full.join("stats.csv")), read(&dir.join("stats.csv")));
+    assert_eq!(
+        read(&full.join("snapshots.xdmf")),
+        read(&dir.join("snapshots.xdmf"))
+    );
+    last_snapshot_equal(&full, &dir);
+    // Resumed again, further: the earlier rows stay, the new ones follow.
+    let (ok, text) = resume(1, &dir, &["--set", "time.max_steps=66"]);
+    assert!(ok, "{text}");
+    let s = read_stats(&dir);
+    let steps: Vec<f64> = (0..=66).map(|k| k as f64).collect();
+    assert_eq!(s["step"], steps);
+    assert!(read(&dir.join("stats.csv")).starts_with(&read(&full.join("stats.csv"))));
+    let xdmf = read(&dir.join("snapshots.xdmf"));
+    assert_eq!(xdmf.matches("<Time ").count(), snapshots(&dir).len());
+
+    // Refusals name the cause and leave the directory as it was.
+    let before = read(&dir.join("stats.csv"));
+    let (ok, text) = resume(1, &dir, &["--set", "time.max_steps=66"]);
+    assert!(!ok, "{text}");
+    assert!(
+        text.contains("not before time.max_steps = 66: raise time.max_steps"),
+        "{text}"
+    );
+    assert_eq!(before, read(&dir.join("stats.csv")));
+    let (ok, text) = resume(1, &dir, &["--set", "time.max_steps=70", "--out", "x"]);
+    assert!(
+        !ok && text.contains("it takes no --restart, --out or --force"),
+        "{text}"
+    );
+    let bare = out_dir("resume_no_checkpoint");
+    run_case("laplace_2d.toml", &bare, &["time.max_steps=5"]);
+    let (ok, text) = resume(1, &bare, &[]);
+    assert!(!ok, "{text}");
+    assert!(
+        text.contains("has no complete checkpoint") && text.contains("output.checkpoint_interval"),
+        "{text}"
+    );
+}
