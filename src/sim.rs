@@ -1970,8 +1970,8 @@ impl<const D: usize> Simulation<D> {
         timers: &mut Timers,
     ) -> Result<(Output, Result<(), SimError>), SimError> {
         let dir = opts.out_dir.clone();
-        let in_place = opts.in_place && self.resume.is_some();
-        let r = if comm.is_root() && !in_place {
+        let in_place = self.resume.filter(|_| opts.in_place);
+        let r = if comm.is_root() && in_place.is_none() {
             prepare_dir(&dir, opts.force).map_err(SimError::from)
         } else {
             Ok(())
@@ -1979,7 +1979,7 @@ impl<const D: usize> Simulation<D> {
         agree(comm, r)?;
         let mut out = Output::new(&dir, D, comm.is_root());
         let header = self.stats_header();
-        if let (true, Some(r)) = (in_place, self.resume) {
+        if let Some(r) = in_place {
             // Before case.toml is rewritten: a refusal leaves the directory as it was.
             let res = out
                 .continue_in_place(&header, self.step, r.snapshots)
@@ -2023,14 +2023,16 @@ impl<const D: usize> Simulation<D> {
             }
         }
         let mut last_snap_step = self.step;
+        let t0 = self.time;
         let mut last_progress = Instant::now();
         let max_steps = self.case.time.max_steps.unwrap_or(u64::MAX);
         let result: Result<(), SimError> = (|| {
             while self.time < end * (1.0 - 1e-12) && self.step < max_steps {
                 let limits = self.limits(comm);
                 let mut dt = limits.dt();
-                if self.time + dt > end {
-                    dt = end - self.time;
+                let left = end - self.time;
+                if dt >= left {
+                    dt = left;
                 } else if dt < dt_min {
                     return Err(SimError::DtTooSmall {
                         dt,
@@ -2039,6 +2041,12 @@ impl<const D: usize> Simulation<D> {
                         time: self.time,
                         max_speed: comm.max(self.fluid_max_speed()),
                     });
+                } else if 2.0 * dt > left {
+                    // Two equal steps to time.end, never a full one and a sliver: the PPE's
+                    // number-density source scales as 1/dt^2, so a sliver of a step would
+                    // undo the whole density error in it and kick the particles (49 m/s
+                    // after a step of 2e-6 s that followed steps of 1e-4 s).
+                    dt = 0.5 * left;
                 }
                 // A checkpoint follows this step when its time is due or the run ends.
                 self.keep_search = ckpt_interval > 0.0
@@ -2084,8 +2092,10 @@ impl<const D: usize> Simulation<D> {
                     last_progress = Instant::now();
                     let el = wall0.elapsed().as_secs_f64();
                     let frac = self.time / end;
-                    let eta = if frac > 0.0 {
-                        el * (1.0 - frac) / frac
+                    // From this run's own pace: a restarted run began at t0.
+                    let done = self.time - t0;
+                    let eta = if done > 0.0 {
+                        el * (end - self.time) / done
                     } else {
                         0.0
                     };

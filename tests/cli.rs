@@ -591,3 +591,22 @@ fn higher_order_laplacian_holds_the_hydrostatic_pressure() {
     // Bottom of a 0.2 m column: about 1960 Pa.
     assert!(pmax > 1500.0 && pmax < 2500.0, "bottom pressure {pmax}");
 }
+
+#[test]
+fn the_run_reaches_time_end_without_a_sliver_of_a_step() {
+    // dt = dt_max = 1e-3 s at rest; time.end = 0.0101 s is ten steps and a tenth. The last
+    // two steps share what is left (a step of 1e-4 s would kick the particles through the
+    // PPE's number-density source, which scales as 1/dt^2).
+    let out = out_dir("no_sliver");
+    run_case("hydrostatic_2d.toml", &out, &["time.end=0.0101"]);
+    let s = read_stats(&out);
+    let (t, dt) = (&s["time"], &s["dt"]);
+    let n = t.len();
+    assert!((t[n - 1] - 0.0101).abs() < 1e-12, "ends at {}", t[n - 1]);
+    let full = dt[1];
+    assert!((full - 1e-3).abs() < 1e-15, "dt {full}");
+    for k in 1..n {
+        assert!(dt[k] >= 0.5 * full, "step {k}: dt {} after {full}", dt[k]);
+    }
+    assert!((dt[n - 1] - 5.5e-4).abs() < 1e-12 && (dt[n - 2] - 5.5e-4).abs() < 1e-12);
+}
