@@ -605,8 +605,8 @@ fn the_run_reaches_time_end_without_a_sliver_of_a_step() {
     assert!((t[n - 1] - 0.0101).abs() < 1e-12, "ends at {}", t[n - 1]);
     let full = dt[1];
     assert!((full - 1e-3).abs() < 1e-15, "dt {full}");
-    for k in 1..n {
-        assert!(dt[k] >= 0.5 * full, "step {k}: dt {} after {full}", dt[k]);
+    for (k, d) in dt.iter().enumerate().skip(1) {
+        assert!(*d >= 0.5 * full, "step {k}: dt {d} after {full}");
     }
     assert!((dt[n - 1] - 5.5e-4).abs() < 1e-12 && (dt[n - 2] - 5.5e-4).abs() < 1e-12);
 }
