@@ -1,6 +1,6 @@
 """Runs of one seed case at several spacings side by side (docs/validation.md): per time, the
-water/oil area ratio A/A0, the bubble centroid's height, the water's top and the bubble's
-width D_x, from each run's stats.csv.
+water/oil area ratio A/A0, the bubble centroid's height, the water's top, the bubble's
+width D_x and its aspect ratio D_x / D_z, from each run's stats.csv.
 
 usage: python3 scripts/seed_convergence.py RUN [RUN ...] [--times 0.05,0.1,0.15]
 """
@@ -18,7 +18,8 @@ if "--times" in args:
 cols = [("area_ratio_water_oil", "A/A0", 1.0, "{:.3f}"),
         ("bubble_centroid_z", "centroid z [mm]", 1e3, "{:.1f}"),
         ("max_height_water", "water top [mm]", 1e3, "{:.1f}"),
-        ("bubble_width", "D_x [mm]", 1e3, "{:.1f}")]
+        ("bubble_width", "D_x [mm]", 1e3, "{:.1f}"),
+        ("bubble_width/bubble_height", "D_x / D_z", 1.0, "{:.2f}")]
 runs = []
 for a in args:
     run = Path(a)
@@ -33,6 +34,9 @@ for t in times:
         cells = []
         for _, rows in runs:
             r = min(rows, key=lambda r: abs(float(r["time"]) - t))
-            ok = abs(float(r["time"]) - t) < 1e-3 and key in r
-            cells.append(fmt.format(float(r[key]) * scale) if ok else "-")
+            keys = key.split("/")
+            ok = abs(float(r["time"]) - t) < 1e-3 and all(k in r for k in keys)
+            if ok:
+                v = float(r[keys[0]]) / (float(r[keys[1]]) if len(keys) > 1 else 1.0)
+            cells.append(fmt.format(v * scale) if ok else "-")
         print(f"| {t:g} | {name} | " + " | ".join(cells) + " |")
