@@ -610,3 +610,37 @@ fn the_run_reaches_time_end_without_a_sliver_of_a_step() {
     }
     assert!((dt[n - 1] - 5.5e-4).abs() < 1e-12 && (dt[n - 2] - 5.5e-4).abs() < 1e-12);
 }
+
+#[test]
+fn the_two_level_preconditioner_solves_the_same_flow_in_fewer_iterations() {
+    // The Hysing bubble at h = 1/40 (density ratio 10), 30 steps, on one rank and on two.
+    let sets = ["particles.spacing=0.025", "time.max_steps=30"];
+    let run = |pc: &str, np: usize| {
+        let out = out_dir(&format!("precond_{pc}_{np}"));
+        let pre = format!("pressure.preconditioner=\"{pc}\"");
+        let mut all: Vec<&str> = sets.to_vec();
+        all.push(&pre);
+        run_case_np(np, "hysing_2d.toml", &out, &all);
+        let s = read_stats(&out);
+        let it = &s["cg_iterations"];
+        let mean = it[1..].iter().sum::<f64>() / (it.len() - 1) as f64;
+        (mean, snapshots(&out).pop().unwrap())
+    };
+    let (it_j, snap_j) = run("jacobi", 1);
+    for np in [1, 2] {
+        let (it_t, snap_t) = run("two_level", np);
+        assert!(
+            3.0 * it_t < it_j,
+            "{np} rank(s): two-level {it_t} iterations a step against Jacobi {it_j}"
+        );
+        // Both solve to the tolerance: the particles end where they did with Jacobi.
+        assert_eq!(snap_j.id, snap_t.id);
+        let dp = 0.025;
+        let dx = snap_j
+            .position
+            .iter()
+            .zip(&snap_t.position)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(dx < 1e-6 * dp, "{np} rank(s): positions differ by {dx}");
+    }
+}

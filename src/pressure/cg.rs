@@ -330,7 +330,7 @@ fn solve_general<R: Reduce>(
     ws.z.resize(n, 0.0);
     ws.p.resize(n_ext, 0.0);
     ws.q.resize(n, 0.0);
-    let factors = pre.setup(a);
+    let mut factors = pre.setup(a, n_ext);
     let CgWork { r, p, q, z, .. } = ws;
     {
         let xs: &[f64] = x;
@@ -338,7 +338,7 @@ fn solve_general<R: Reduce>(
             .enumerate()
             .for_each(|(i, ri)| *ri = b[i] - a.row_times(i, xs));
     }
-    pre.apply(a, &factors, r, z);
+    pre.apply(a, &mut factors, r, z);
     let [bb, rr0, rz0] = {
         let (rs, zs): (&[f64], &[f64]) = (r, z);
         dots(n, n_bound, reproducible, comm, |i| {
@@ -388,7 +388,7 @@ fn solve_general<R: Reduce>(
                     *ri -= alpha * qs[i];
                 });
         }
-        pre.apply(a, &factors, r, z);
+        pre.apply(a, &mut factors, r, z);
         let [rr, rz_new] = {
             let (rs, zs): (&[f64], &[f64]) = (r, z);
             dots(n, n_bound, reproducible, comm, |i| {
@@ -506,5 +506,98 @@ mod tests {
             st3.iterations,
             st.iterations
         );
+    }
+
+    /// A variable-density 2D Poisson matrix like the PPE's: a square grid, coupling
+    /// 2 / (rho_i + rho_j) between 4-neighbours, a gas disk of density 1 in a liquid of 1000,
+    /// and a Dirichlet top row (its coupling moved to the diagonal) unless `neumann`.
+    fn bubble_matrix(m: usize, neumann: bool) -> CsrMatrix {
+        let rho = |i: usize, j: usize| {
+            let (x, y) = (i as f64 / m as f64 - 0.5, j as f64 / m as f64 - 0.4);
+            if x * x + y * y < 0.04 {
+                1.0
+            } else {
+                1000.0
+            }
+        };
+        let mut a = CsrMatrix::default();
+        a.row_ptr.push(0);
+        for j in 0..m {
+            for i in 0..m {
+                let mut d = 0.0;
+                let nb = [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)];
+                for (di, dj) in nb {
+                    let (ii, jj) = (i as i64 + di, j as i64 + dj);
+                    let k = |ii: usize, jj: usize| 2.0 / (rho(i, j) + rho(ii, jj));
+                    if ii >= 0 && jj >= 0 && (ii as usize) < m && (jj as usize) < m {
+                        let c = k(ii as usize, jj as usize);
+                        a.cols.push((jj as usize * m + ii as usize) as u32);
+                        a.vals.push(-c);
+                        d += c;
+                    } else if jj as usize == m && !neumann {
+                        d += k(i, j);
+                    }
+                }
+                a.diag.push(d);
+                a.row_ptr.push(a.cols.len());
+            }
+        }
+        a
+    }
+
+    #[test]
+    fn two_level_preconditioner_cuts_the_iterations_of_a_variable_density_system() {
+        let comm = Comm::serial();
+        for neumann in [false, true] {
+            let a = bubble_matrix(120, neumann);
+            let n = a.nrows();
+            let xs: Vec<f64> = (0..n).map(|i| ((i % 120) as f64 * 0.05).sin()).collect();
+            let mut b: Vec<f64> = (0..n).map(|i| a.row_times(i, &xs)).collect();
+            if neumann {
+                let mean = b.iter().sum::<f64>() / n as f64;
+                b.iter_mut().for_each(|v| *v -= mean);
+            }
+            let mut its = Vec::new();
+            let mut sols = Vec::new();
+            for pre in [Preconditioner::Jacobi, Preconditioner::TwoLevel] {
+                let mut x = vec![0.0; n];
+                let mut ws = CgWork::default();
+                let st = solve(
+                    &a,
+                    &b,
+                    &mut x,
+                    1e-10,
+                    20_000,
+                    pre,
+                    &comm,
+                    &mut ws,
+                    n as u64,
+                    true,
+                    |_| {},
+                );
+                assert!(st.converged, "{pre:?}, neumann {neumann}: {st:?}");
+                if neumann {
+                    let mean = x.iter().sum::<f64>() / n as f64;
+                    x.iter_mut().for_each(|v| *v -= mean);
+                }
+                its.push(st.iterations);
+                sols.push(x);
+            }
+            let scale = sols[0].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let diff = sols[0]
+                .iter()
+                .zip(&sols[1])
+                .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+            assert!(
+                diff < 1e-5 * scale,
+                "solutions differ by {diff} (scale {scale})"
+            );
+            assert!(
+                its[1] * 5 < its[0],
+                "neumann {neumann}: two-level {} iterations against Jacobi {}",
+                its[1],
+                its[0]
+            );
+        }
     }
 }

@@ -5,8 +5,15 @@
 //!   `SSOR_BLOCK` consecutive rows of a rank (couplings across blocks and ranks dropped, so
 //!   the blocks run in parallel and M stays symmetric positive definite):
 //!   M = (D + L) D^-1 (D + U) per block. The blocks follow the rank's row order, so results
-//!   depend on the number of ranks (not on the number of threads).
+//!   depend on the number of ranks (not on the number of threads);
+//! - `two_level`: damped Jacobi smoothing around an exact coarse solve on aggregates of
+//!   the rank's rows (`TwoLevel`): the coarse space removes the smooth error that Jacobi
+//!   leaves, so the iterations grow far less with the size of the system. Couplings to
+//!   other ranks are dropped in it, so results depend on the number of ranks.
 
+use std::collections::VecDeque;
+
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 use rayon::prelude::*;
 
 use super::ppe::CsrMatrix;
@@ -21,6 +28,8 @@ pub enum Preconditioner {
     Jacobi,
     /// Block symmetric Gauss-Seidel.
     Ssor,
+    /// Jacobi smoothing around a coarse solve on aggregates.
+    TwoLevel,
 }
 
 impl Preconditioner {
@@ -28,16 +37,18 @@ impl Preconditioner {
         match name {
             "jacobi" => Ok(Preconditioner::Jacobi),
             "ssor" => Ok(Preconditioner::Ssor),
+            "two_level" => Ok(Preconditioner::TwoLevel),
             other => Err(CaseError::Invalid {
                 key: "pressure.preconditioner".into(),
-                msg: format!("unknown preconditioner \"{other}\"; available: \"jacobi\", \"ssor\""),
+                msg: format!("unknown preconditioner \"{other}\"; available: \"jacobi\", \"ssor\", \"two_level\""),
             }),
         }
     }
 
     /// Prepares the preconditioner for matrix `a` (SSOR: the in-block lower and upper
     /// triangles, split once per solve so that each sweep reads only its half).
-    pub fn setup(self, a: &CsrMatrix) -> Factors {
+    /// `n_ext`: the length of a vector with the matrix's ghost columns.
+    pub fn setup(self, a: &CsrMatrix, n_ext: usize) -> Factors {
         match self {
             Preconditioner::Jacobi => Factors::default(),
             Preconditioner::Ssor => Factors {
@@ -45,12 +56,17 @@ impl Preconditioner {
                     .into_par_iter()
                     .map(|b| SsorBlock::new(a, b * SSOR_BLOCK))
                     .collect(),
+                ..Default::default()
+            },
+            Preconditioner::TwoLevel => Factors {
+                two_level: Some(TwoLevel::new(a, n_ext)),
+                ..Default::default()
             },
         }
     }
 
     /// z = M^-1 r over the rows of `a` (ghost columns are not read), with `f` from `setup`.
-    pub fn apply(self, a: &CsrMatrix, f: &Factors, r: &[f64], z: &mut [f64]) {
+    pub fn apply(self, a: &CsrMatrix, f: &mut Factors, r: &[f64], z: &mut [f64]) {
         match self {
             Preconditioner::Jacobi => {
                 z.par_iter_mut()
@@ -63,6 +79,11 @@ impl Preconditioner {
                     .zip(f.blocks.par_iter())
                     .for_each(|(zb, blk)| blk.apply(&a.diag, r, zb));
             }
+            Preconditioner::TwoLevel => {
+                if let Some(t) = f.two_level.as_mut() {
+                    t.apply(a, r, z);
+                }
+            }
         }
     }
 }
@@ -71,6 +92,195 @@ impl Preconditioner {
 #[derive(Debug, Clone, Default)]
 pub struct Factors {
     blocks: Vec<SsorBlock>,
+    two_level: Option<TwoLevel>,
+}
+
+/// Most aggregates of the coarse level: its dense Cholesky factorisation costs
+/// COARSE_MAX^3 / 3 flops per solve (14 ms here at 512), its two triangular solves
+/// 2 COARSE_MAX^2 per iteration.
+pub const COARSE_MAX: usize = 512;
+/// Fewest rows of an aggregate: below about 16 000 rows the coarse level shrinks with the
+/// system, so that its solves cost little against the matrix-vector products.
+const AGGREGATE_MIN: usize = 32;
+/// Damping of the Jacobi smoother: the MPS matrix is diagonally dominant, so the
+/// eigenvalues of D^-1 A lie in [0, 2] and omega lambda stays below 2.
+const OMEGA: f64 = 2.0 / 3.0;
+
+/// The two-level preconditioner of one rank's rows:
+///   z1 = S r, z2 = z1 + C (r - A z1), z = z2 + S (r - A z2),
+/// with the smoother S = omega D^-1 and the coarse correction C = P A_c^-1 P^T, where P is
+/// the piecewise-constant prolongation from aggregates of rows (grown breadth-first over the
+/// matrix graph, so they are compact clusters of particles) and A_c = P^T A P. With a
+/// symmetric S the preconditioner is symmetric positive definite (error propagation
+/// (I - SA)(I - CA)(I - SA), a contraction in the A-norm). A is taken without its ghost
+/// columns (the couplings to other ranks), a principal submatrix and so positive definite
+/// too. Where the matrix is singular (a pure-Neumann PPE on one rank, whose row sums vanish)
+/// the last aggregate is left out of the coarse space, which makes A_c regular.
+#[derive(Debug, Clone)]
+pub struct TwoLevel {
+    /// Aggregate of each row; `u32::MAX`: none (left out of the coarse space).
+    agg: Vec<u32>,
+    /// Cholesky factorisation of A_c; None: no coarse space.
+    chol: Option<Cholesky<f64, Dyn>>,
+    /// Work: a vector with the ghost columns (kept zero), the residual, the coarse vector.
+    x: Vec<f64>,
+    t: Vec<f64>,
+    c: DVector<f64>,
+}
+
+impl TwoLevel {
+    pub fn new(a: &CsrMatrix, n_ext: usize) -> TwoLevel {
+        let n = a.nrows();
+        let target = n.div_ceil(COARSE_MAX).max(AGGREGATE_MIN);
+        let (agg, nc) = aggregate(a, target);
+        // A_c = P^T A P over the local columns.
+        let mut ac = DMatrix::<f64>::zeros(nc, nc);
+        let mut singular = true;
+        for i in 0..n {
+            let ai = agg[i] as usize;
+            ac[(ai, ai)] += a.diag[i];
+            let mut sum = a.diag[i];
+            for e in a.row_ptr[i]..a.row_ptr[i + 1] {
+                let c = a.cols[e] as usize;
+                sum += a.vals[e];
+                if c < n {
+                    ac[(ai, agg[c] as usize)] += a.vals[e];
+                } else {
+                    singular = false;
+                }
+            }
+            if sum.abs() > 1e-9 * a.diag[i] {
+                singular = false;
+            }
+        }
+        let mut agg = agg;
+        let mut m = nc;
+        if singular && nc > 0 {
+            m = nc - 1;
+            for g in agg.iter_mut().filter(|g| **g as usize == m) {
+                *g = u32::MAX;
+            }
+        }
+        let ac = ac.view((0, 0), (m, m)).into_owned();
+        // A_c is symmetric positive definite in exact arithmetic; should rounding make the
+        // factorisation fail, the coarse space is dropped (plain damped Jacobi remains).
+        let chol = ac.cholesky();
+        if chol.is_none() {
+            agg.iter_mut().for_each(|g| *g = u32::MAX);
+        }
+        TwoLevel {
+            agg,
+            chol,
+            x: vec![0.0; n_ext],
+            t: vec![0.0; n],
+            c: DVector::zeros(m),
+        }
+    }
+
+    fn apply(&mut self, a: &CsrMatrix, r: &[f64], z: &mut [f64]) {
+        let n = a.nrows();
+        let TwoLevel { agg, chol, x, t, c } = self;
+        // z1 = S r
+        z.par_iter_mut()
+            .zip(r.par_iter())
+            .zip(a.diag.par_iter())
+            .for_each(|((z, r), d)| *z = OMEGA * r / d);
+        // z2 = z1 + C (r - A z1)
+        residual(a, r, z, x, t);
+        c.fill(0.0);
+        for i in 0..n {
+            if agg[i] != u32::MAX {
+                c[agg[i] as usize] += t[i];
+            }
+        }
+        if let Some(ch) = chol.as_ref() {
+            ch.solve_mut(c);
+        }
+        let cs = &*c;
+        z.par_iter_mut().zip(agg.par_iter()).for_each(|(z, &g)| {
+            if g != u32::MAX {
+                *z += cs[g as usize];
+            }
+        });
+        // z = z2 + S (r - A z2)
+        residual(a, r, z, x, t);
+        z.par_iter_mut()
+            .zip(t.par_iter())
+            .zip(a.diag.par_iter())
+            .for_each(|((z, t), d)| *z += OMEGA * t / d);
+    }
+}
+
+/// t = r - A z over the local columns (x: z with zero ghost entries).
+fn residual(a: &CsrMatrix, r: &[f64], z: &[f64], x: &mut [f64], t: &mut [f64]) {
+    let n = a.nrows();
+    x[..n].copy_from_slice(z);
+    let xs: &[f64] = x;
+    t.par_iter_mut()
+        .enumerate()
+        .for_each(|(i, ti)| *ti = r[i] - a.row_times(i, xs));
+}
+
+/// Aggregates of about `target` rows, grown breadth-first over the matrix graph (local
+/// columns) from the lowest unassigned row; an aggregate left with fewer than target / 4
+/// rows joins the aggregate of one of its rows' neighbours. Returns each row's aggregate
+/// and their number.
+fn aggregate(a: &CsrMatrix, target: usize) -> (Vec<u32>, usize) {
+    let n = a.nrows();
+    let mut agg = vec![u32::MAX; n];
+    let mut size: Vec<usize> = Vec::new();
+    let mut queue = VecDeque::new();
+    for seed in 0..n {
+        if agg[seed] != u32::MAX {
+            continue;
+        }
+        let id = size.len() as u32;
+        let mut count = 0;
+        queue.clear();
+        queue.push_back(seed);
+        agg[seed] = id;
+        count += 1;
+        'grow: while let Some(i) = queue.pop_front() {
+            for e in a.row_ptr[i]..a.row_ptr[i + 1] {
+                let c = a.cols[e] as usize;
+                if c < n && agg[c] == u32::MAX {
+                    if count >= target {
+                        break 'grow;
+                    }
+                    agg[c] = id;
+                    count += 1;
+                    queue.push_back(c);
+                }
+            }
+        }
+        size.push(count);
+    }
+    // Small aggregates (the leftovers between grown ones) join a neighbour.
+    let small = |g: u32, size: &[usize]| size[g as usize] < target.div_ceil(4);
+    let mut merged = agg.clone();
+    for i in 0..n {
+        if !small(agg[i], &size) {
+            continue;
+        }
+        let big = (a.row_ptr[i]..a.row_ptr[i + 1])
+            .map(|e| a.cols[e] as usize)
+            .find(|&c| c < n && !small(agg[c], &size));
+        if let Some(c) = big {
+            merged[i] = agg[c];
+        }
+    }
+    // Renumber the aggregates in use.
+    let mut id = vec![u32::MAX; size.len()];
+    let mut nc = 0u32;
+    for g in merged.iter_mut() {
+        let k = *g as usize;
+        if id[k] == u32::MAX {
+            id[k] = nc;
+            nc += 1;
+        }
+        *g = id[k];
+    }
+    (merged, nc as usize)
 }
 
 /// One SSOR block: its strictly lower and upper in-block entries, columns relative to `lo`.
