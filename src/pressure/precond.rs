@@ -180,13 +180,20 @@ impl TwoLevel {
     fn apply(&mut self, a: &CsrMatrix, r: &[f64], z: &mut [f64]) {
         let n = a.nrows();
         let TwoLevel { agg, chol, x, t, c } = self;
-        // z1 = S r
-        z.par_iter_mut()
+        // The iterate lives in x, whose ghost entries stay zero: the products read only the
+        // rank's own columns. z1 = S r.
+        x[..n]
+            .par_iter_mut()
             .zip(r.par_iter())
             .zip(a.diag.par_iter())
-            .for_each(|((z, r), d)| *z = OMEGA * r / d);
+            .for_each(|((x, r), d)| *x = OMEGA * r / d);
         // z2 = z1 + C (r - A z1)
-        residual(a, r, z, x, t);
+        {
+            let xs: &[f64] = x;
+            t.par_iter_mut()
+                .enumerate()
+                .for_each(|(i, ti)| *ti = r[i] - a.row_times(i, xs));
+        }
         c.fill(0.0);
         for i in 0..n {
             if agg[i] != u32::MAX {
@@ -197,28 +204,20 @@ impl TwoLevel {
             ch.solve_mut(c);
         }
         let cs = &*c;
-        z.par_iter_mut().zip(agg.par_iter()).for_each(|(z, &g)| {
-            if g != u32::MAX {
-                *z += cs[g as usize];
-            }
+        x[..n]
+            .par_iter_mut()
+            .zip(agg.par_iter())
+            .for_each(|(x, &g)| {
+                if g != u32::MAX {
+                    *x += cs[g as usize];
+                }
+            });
+        // z = z2 + S (r - A z2), in one pass.
+        let xs: &[f64] = x;
+        z.par_iter_mut().enumerate().for_each(|(i, zi)| {
+            *zi = xs[i] + OMEGA * (r[i] - a.row_times(i, xs)) / a.diag[i];
         });
-        // z = z2 + S (r - A z2)
-        residual(a, r, z, x, t);
-        z.par_iter_mut()
-            .zip(t.par_iter())
-            .zip(a.diag.par_iter())
-            .for_each(|((z, t), d)| *z += OMEGA * t / d);
     }
-}
-
-/// t = r - A z over the local columns (x: z with zero ghost entries).
-fn residual(a: &CsrMatrix, r: &[f64], z: &[f64], x: &mut [f64], t: &mut [f64]) {
-    let n = a.nrows();
-    x[..n].copy_from_slice(z);
-    let xs: &[f64] = x;
-    t.par_iter_mut()
-        .enumerate()
-        .for_each(|(i, ti)| *ti = r[i] - a.row_times(i, xs));
 }
 
 /// Aggregates of about `target` rows, grown breadth-first over the matrix graph (local
