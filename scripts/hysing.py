@@ -9,7 +9,8 @@
 - c_min: the minimum circularity c = pi d_a / P_b over the snapshots, where the bubble's
   outline is the 0.5 contour of its Shepard-smoothed colour function (Wendland-like kernel of
   radius 2 d_p sampled on a grid of d_p / 4), P_b that contour's length and d_a the diameter
-  of the circle with the contour's area.
+  of the circle with the contour's area; also divided by the same measure of the initial
+  circle, c(0), whose outline of lattice particles is not smooth.
 
 usage: python3 scripts/hysing.py RUN_DIR [RUN_DIR ...]
 """
@@ -107,7 +108,10 @@ def main():
         cmin = ""
         if circ:
             c, tc = min(circ)
-            cmin = f", c_min {c:.4f} at t = {tc:.2f} ({100 * (c / C_MIN - 1):+.1f}%)"
+            c0 = min(circ, key=lambda x: x[1])[0]
+            cmin = (f", c_min {c:.4f} at t = {tc:.2f} ({100 * (c / C_MIN - 1):+.1f}%); measured "
+                    f"on the initial circle c(0) = {c0:.4f}, c_min / c(0) = {c / c0:.4f} "
+                    f"({100 * (c / c0 / C_MIN - 1):+.1f}%)")
         print(f"h = 1/{1 / dp:.0f}: V_max {v[k]:.4f} at t = {t[k]:.3f} ({100 * (v[k] / V_MAX - 1):+.1f}%), "
               f"{WINDOW} s window {vs:.4f} at t = {ts:.2f} ({100 * (vs / V_MAX - 1):+.1f}%), "
               f"y_c({t[k3]:.2f}) = {y[k3]:.4f} ({100 * (y[k3] / YC3 - 1):+.1f}%){cmin}")
