@@ -24,27 +24,29 @@ const TOP: i32 = 50;
 /// Word size of the cross-rank reduction.
 const WORD: i32 = 40;
 
-/// The bound of a run of terms' magnitudes, without branches: a NaN or infinite term makes
-/// it infinite (kept apart in `bad`, since `f64::max` ignores NaN), so the sum becomes NaN.
+/// The bound of a run of terms' magnitudes, without branches: the maximum of the terms'
+/// absolute values compared as bit patterns (for non-negative floats the integer order is the
+/// numeric order, and every NaN pattern lies above infinity's), so a NaN or infinite term
+/// makes the bound infinite and the sum NaN. An integer maximum is a one-cycle chain where a
+/// floating-point one is four, and it needs no separate NaN test.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Bound {
-    m: f64,
-    bad: f64,
+    bits: u64,
 }
 
 impl Bound {
     #[inline(always)]
     pub fn add(&mut self, t: f64) {
-        self.m = self.m.max(t.abs());
-        self.bad += t * 0.0;
+        self.bits = self.bits.max(t.to_bits() & !(1u64 << 63));
     }
 
     #[inline]
     pub fn get(self) -> f64 {
-        if self.bad.is_nan() {
+        let m = f64::from_bits(self.bits);
+        if m.is_nan() {
             f64::INFINITY
         } else {
-            self.m
+            m
         }
     }
 }
@@ -77,23 +79,29 @@ pub fn scale_fits(scale: f64, max_abs: f64, bits: i32) -> bool {
 }
 
 /// A fixed-point accumulator for at most SUM_CHUNK terms: integer parts and fractions
-/// (FRAC_BITS bits, cut toward zero) in two i64. The integer part is split off in floating
-/// point ((a + 1.5 2^52) - 1.5 2^52 rounds |a| < 2^51 to the nearest integer, exactly), so
-/// the two conversions to integers do not wait on each other, and `a - h` is exact.
+/// (FRAC_BITS bits, rounded to nearest) in two i64. Both are rounded to integers without a
+/// conversion instruction: for |a| < 2^51, s = a + 1.5 2^52 lies in [2^52, 2^53), where the
+/// spacing of doubles is 1, so s is a rounded to the nearest integer plus 1.5 2^52, and its
+/// bit pattern is that integer plus the pattern of 1.5 2^52. `a - (s - 1.5 2^52)` is exact,
+/// and so is its product with 2^FRAC_BITS (|.| <= 2^47), which is rounded the same way.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Acc {
     hi: i64,
     lo: i64,
 }
 
+/// 1.5 2^52 and its bit pattern.
+const ROUND: f64 = 6_755_399_441_055_744.0;
+const ROUND_BITS: i64 = 0x4338_0000_0000_0000;
+
 impl Acc {
     /// Adds a (|a| < 2^50).
     #[inline(always)]
     pub fn add(&mut self, a: f64) {
-        const ROUND: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
-        let h = (a + ROUND) - ROUND;
-        self.hi += h as i64;
-        self.lo += ((a - h) * FRAC) as i64;
+        let s = a + ROUND;
+        self.hi += s.to_bits() as i64 - ROUND_BITS;
+        let f = (a - (s - ROUND)) * FRAC + ROUND;
+        self.lo += f.to_bits() as i64 - ROUND_BITS;
     }
 
     /// The sum as a fixed-point i128 with FRAC_BITS fraction bits.
@@ -205,6 +213,40 @@ mod tests {
         assert_eq!(a[0].to_bits(), b[0].to_bits());
         let naive: f64 = t.iter().sum();
         assert!((a[0] - naive).abs() <= 1e-12 * t.iter().map(|x| x.abs()).sum::<f64>());
+    }
+
+    #[test]
+    fn terms_on_the_fixed_point_grid_are_summed_exactly() {
+        // a = k 2^-48 with |k| < 2^60 is exact in f64 when k has at most 53 significant
+        // bits; the accumulator must return sum k exactly, for either sign.
+        let mut acc = Acc::default();
+        let mut want: i128 = 0;
+        let mut k: i64 = 0x1234_5678_9abc;
+        for i in 0..SUM_CHUNK {
+            k = k
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            let v = (k >> 14) & !0x7f; // |v| < 2^49, low 7 bits clear: 42 significant bits
+            let v = if i % 3 == 0 { -v } else { v };
+            want += v as i128;
+            acc.add(v as f64 / FRAC);
+        }
+        assert_eq!(acc.value(), want);
+        // Below the grid, a term is rounded to the nearest 2^-48 (0.25 -> 0, 0.75 -> 1).
+        let mut acc = Acc::default();
+        acc.add(0.25 / FRAC);
+        acc.add(0.75 / FRAC);
+        acc.add(-3.75 / FRAC);
+        assert_eq!(acc.value(), -3);
+    }
+
+    #[test]
+    fn the_bound_is_the_largest_magnitude_and_infinite_for_an_infinite_term() {
+        let mut b = Bound::default();
+        [0.5, -3.0, 2.0, -0.0].iter().for_each(|&x| b.add(x));
+        assert_eq!(b.get(), 3.0);
+        b.add(f64::NEG_INFINITY);
+        assert_eq!(b.get(), f64::INFINITY);
     }
 
     #[test]
