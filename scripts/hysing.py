@@ -9,8 +9,11 @@
 - c_min: the minimum circularity c = pi d_a / P_b over the snapshots, where the bubble's
   outline is the 0.5 contour of its Shepard-smoothed colour function (Wendland-like kernel of
   radius 2 d_p sampled on a grid of d_p / 4), P_b that contour's length and d_a the diameter
-  of the circle with the contour's area; also divided by the same measure of the initial
-  circle, c(0), whose outline of lattice particles is not smooth.
+  of the circle with the contour's area ("raw"); and the same of the outline with its
+  particle-scale roughness filtered out ("filtered": the outline's coordinates as functions of
+  its arclength keep their Fourier modes of wavelength >= CUTOFF d_p, see
+  `filtered_circularity`). Both are also
+  printed for the initial circle, whose outline of lattice particles is stepped.
 
 usage: python3 scripts/hysing.py RUN_DIR [RUN_DIR ...]
 """
@@ -24,10 +27,13 @@ from pathlib import Path
 
 V_MAX, T_VMAX, YC3, C_MIN, T_CMIN = 0.2417, 0.921, 1.0813, 0.9013, 1.900
 WINDOW = 0.1
+# Shortest wavelength (in d_p) of the outline's Fourier modes kept by the filtered circularity.
+CUTOFF = 4.0
 
 
-def circularity(path, bubble, dp):
-    """Circularity of the bubble in one snapshot (None without h5py)."""
+def outline(path, bubble, dp):
+    """The bubble's outline in one snapshot: (time, closed polyline of the 0.5 contour of
+    its smoothed colour), the line None without h5py/contourpy or without a contour."""
     try:
         import contourpy
         import h5py
@@ -71,12 +77,36 @@ def circularity(path, bubble, dp):
     lines = contourpy.contour_generator(gx, gy, colour).lines(0.5)
     if not lines:
         return t, None
-    line = max(lines, key=len)
-    seg = np.diff(line, axis=0)
-    perimeter = np.hypot(seg[:, 0], seg[:, 1]).sum()
-    xs, ys = line[:, 0], line[:, 1]
+    return t, max(lines, key=len)
+
+
+def circularity(xs, ys):
+    """pi d_a / P_b of a closed polyline (first point repeated at the end)."""
+    import numpy as np
+    perimeter = np.hypot(np.diff(xs), np.diff(ys)).sum()
     area = 0.5 * abs(np.dot(xs[:-1], ys[1:]) - np.dot(xs[1:], ys[:-1]))
-    return t, math.pi * 2 * math.sqrt(area / math.pi) / perimeter
+    return math.pi * 2 * math.sqrt(area / math.pi) / perimeter
+
+
+def filtered_circularity(line, dp, cutoff=CUTOFF):
+    """Circularity of the outline with its particle-scale roughness filtered out: x(s) and
+    y(s), sampled at 4096 points evenly in arclength s along the closed outline of length L,
+    keep their Fourier modes of wavelength L / n >= cutoff d_p (an ideal low-pass: a smooth
+    closed curve's lower modes, a circle's included, are kept unchanged)."""
+    import numpy as np
+    seg = np.hypot(*np.diff(line, axis=0).T)
+    s = np.append(0.0, np.cumsum(seg))
+    length = s[-1]
+    m = 4096
+    sg = np.arange(m) * length / m
+    z = np.interp(sg, s, line[:, 0]) + 1j * np.interp(sg, s, line[:, 1])
+    n_keep = int(length / (cutoff * dp))
+    f = np.fft.fft(z)
+    k = np.fft.fftfreq(m, 1.0 / m)
+    f[np.abs(k) > n_keep] = 0
+    zf = np.fft.ifft(f)
+    fx, fy = np.append(zf.real, zf.real[0]), np.append(zf.imag, zf.imag[0])
+    return circularity(fx, fy)
 
 
 def main():
@@ -103,15 +133,21 @@ def main():
             if vv > vs:
                 vs, ts = vv, tt
             tt += 0.01
-        circ = [circularity(s, bubble, dp) for s in sorted(glob.glob(str(run / "snapshots" / "snap_*.h5")))]
-        circ = [(c, tc) for tc, c in circ if c is not None]
+        circ = []  # (t, raw, filtered) per snapshot
+        for snap in sorted(glob.glob(str(run / "snapshots" / "snap_*.h5"))):
+            tc, line = outline(snap, bubble, dp)
+            if line is not None:
+                circ.append((tc, circularity(line[:, 0], line[:, 1]), filtered_circularity(line, dp)))
         cmin = ""
         if circ:
-            c, tc = min(circ)
-            c0 = min(circ, key=lambda x: x[1])[0]
-            cmin = (f", c_min {c:.4f} at t = {tc:.2f} ({100 * (c / C_MIN - 1):+.1f}%); measured "
-                    f"on the initial circle c(0) = {c0:.4f}, c_min / c(0) = {c / c0:.4f} "
-                    f"({100 * (c / c0 / C_MIN - 1):+.1f}%)")
+            raw, traw = min((c[1], c[0]) for c in circ)
+            filt = [(c[2], c[0]) for c in circ]
+            cmin = f", c_min raw {raw:.4f} at t = {traw:.2f} ({100 * (raw / C_MIN - 1):+.1f}%)"
+            if filt:
+                f, tf = min(filt)
+                cmin += f", filtered {f:.4f} at t = {tf:.2f} ({100 * (f / C_MIN - 1):+.1f}%)"
+            c0 = min(circ, key=lambda c: c[0])
+            cmin += f"; on the initial circle raw {c0[1]:.4f}, filtered {c0[2]:.4f}"
         print(f"h = 1/{1 / dp:.0f}: V_max {v[k]:.4f} at t = {t[k]:.3f} ({100 * (v[k] / V_MAX - 1):+.1f}%), "
               f"{WINDOW} s window {vs:.4f} at t = {ts:.2f} ({100 * (vs / V_MAX - 1):+.1f}%), "
               f"y_c({t[k3]:.2f}) = {y[k3]:.4f} ({100 * (y[k3] / YC3 - 1):+.1f}%){cmin}")
