@@ -313,6 +313,12 @@ pub struct PressureCfg {
     /// Weight of the number-density term in the mixed source (Tanaka & Masunaga 2010).
     #[serde(default = "default_gamma")]
     pub gamma: f64,
+    /// The time step [s] at which `gamma` holds: with it set, the weight at step dt is
+    /// gamma (dt / gamma_dt)^2 (at most 1), so that the number-density term's pressure,
+    /// gamma / dt^2 per unit density error, does not depend on dt; unset, gamma holds at
+    /// every step (seed eq. 9 as written).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gamma_dt: Option<f64>,
     /// Relative residual |r| / |b| at which CG stops.
     #[serde(default = "default_tol")]
     pub tolerance: f64,
@@ -395,10 +401,21 @@ fn default_gradient() -> String {
     "pmin".into()
 }
 
+impl PressureCfg {
+    /// The number-density weight gamma at time step dt (`gamma_dt`).
+    pub fn gamma_at(&self, dt: f64) -> f64 {
+        match self.gamma_dt {
+            Some(t) => (self.gamma * (dt / t) * (dt / t)).min(1.0),
+            None => self.gamma,
+        }
+    }
+}
+
 impl Default for PressureCfg {
     fn default() -> Self {
         PressureCfg {
             gamma: default_gamma(),
+            gamma_dt: None,
             tolerance: default_tol(),
             max_iterations: default_max_iter(),
             compressibility: 0.0,
@@ -1111,6 +1128,14 @@ impl Case {
                 "pressure.gamma",
                 format!("must lie in [0, 1], got {}", p.gamma),
             ));
+        }
+        if let Some(v) = p.gamma_dt {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(inv(
+                    "pressure.gamma_dt",
+                    format!("must be a time step > 0 in s, got {v}"),
+                ));
+            }
         }
         if !(p.tolerance > 0.0 && p.tolerance < 1.0) {
             return Err(inv(

@@ -115,6 +115,13 @@ impl CaseReport {
             c * dp * dp
         );
         let pr = &case.pressure;
+        match pr.gamma_dt {
+            Some(t) => println!(
+                "PPE source: {}, gamma = {} at dt = {t:e} s, scaled by (dt / {t:e} s)^2 (at most 1)",
+                pr.source, pr.gamma
+            ),
+            None => println!("PPE source: {}, gamma = {} at every step", pr.source, pr.gamma),
+        }
         let on = |b: bool| if b { "on" } else { "off" };
         println!(
             "pressure gradient: {}, correction {} (on free-surface particles: {}); free surface \
@@ -1177,8 +1184,8 @@ impl<const D: usize> Simulation<D> {
             c_lap: self.c_ppe,
             laplacian: self.laplacian,
             n0: self.consts.n0,
-            div_weight: self.source.weights(self.case.pressure.gamma).0,
-            pnd_weight: self.source.weights(self.case.pressure.gamma).1,
+            div_weight: self.source.weights(self.case.pressure.gamma_at(dt)).0,
+            pnd_weight: self.source.weights(self.case.pressure.gamma_at(dt)).1,
             dt,
             alpha: self.case.pressure.compressibility,
             re,

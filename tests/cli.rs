@@ -41,6 +41,10 @@ fn impossible_values_name_the_key() {
         ("particles.lattice=\"hcp\"", "\"hcp\" is not a 2D lattice"),
         ("dim=4", "`dim` must be 2 or 3"),
         ("time.cfl=2.0", "`time.cfl` must be <= 1"),
+        (
+            "pressure.gamma_dt=0",
+            "`pressure.gamma_dt` must be a time step > 0",
+        ),
     ];
     for (set, want) in cases {
         let e = Case::from_str_with(&base_case(), &[set.to_string()])
@@ -70,6 +74,30 @@ fn set_overrides_nested_keys_and_list_elements() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("index 3 is past the end"), "{e}");
+}
+
+#[test]
+fn gamma_scales_with_the_square_of_the_step_below_gamma_dt_and_stays_at_most_one() {
+    let unset = base_case().replace("gamma_dt = 1.0e-3", "");
+    let c = Case::from_str_with(&unset, &["pressure.gamma=0.01".to_string()]).unwrap();
+    assert_eq!(
+        c.pressure.gamma_at(1e-4),
+        0.01,
+        "unset: gamma at every step"
+    );
+    assert!(!c.to_toml().unwrap().contains("gamma_dt"));
+    let c = Case::from_str_with(
+        &base_case(),
+        &[
+            "pressure.gamma=0.01".to_string(),
+            "pressure.gamma_dt=1e-3".to_string(),
+        ],
+    )
+    .unwrap();
+    assert_eq!(c.pressure.gamma_at(1e-3), 0.01);
+    assert!((c.pressure.gamma_at(2.5e-4) - 0.01 / 16.0).abs() < 1e-15);
+    assert_eq!(c.pressure.gamma_at(1.0), 1.0);
+    assert!(c.to_toml().unwrap().contains("gamma_dt = 0.001"));
 }
 
 #[test]

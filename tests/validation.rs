@@ -101,9 +101,32 @@ fn hydrostatic_2d_pressure_within_3_percent() {
     assert!(worst < 0.03, "worst error {:.2}% (limit 3%)", 100.0 * worst);
 }
 
-/// The criterion in 3D. Known gap: 12.6% high at the third layer (docs/validation.md).
+/// A smaller time step must not set the tank moving. With gamma at every step (seed eq. 9
+/// as written) the number-density term's pressure grows as 1/dt^2 and pulls on the second
+/// row, whose neighbourhood the free surface truncates (n = 0.96 n0 on the lattice): at
+/// dt_max = 2.5e-4 s the tank moved at 0.21 m/s within 0.25 s. The case's `gamma_dt` keeps
+/// that pressure independent of dt (0.008 m/s measured).
 #[test]
-#[ignore = "known gap: 3D pressure 12.6% high at the third layer (docs/validation.md)"]
+fn hydrostatic_2d_stays_at_rest_at_a_quarter_of_the_time_step() {
+    let out = out_dir("hydrostatic_2d_small_dt");
+    run_case_np(
+        NP,
+        "hydrostatic_2d.toml",
+        &out,
+        &[
+            "time.dt_max=2.5e-4",
+            "time.end=0.25",
+            "output.interval=0.25",
+        ],
+    );
+    let stats = read_stats(&out);
+    let vmax = stats["max_speed"].iter().cloned().fold(0.0, f64::max);
+    assert!(vmax < 0.03, "max speed {vmax:.3} m/s (limit 0.03)");
+}
+
+/// The criterion in 3D. Known gap: 10.6% high at the third layer (docs/validation.md).
+#[test]
+#[ignore = "known gap: 3D pressure 10.6% high at the third layer (docs/validation.md)"]
 fn hydrostatic_3d_pressure_within_3_percent() {
     let errs = hydrostatic_errors(
         "hydrostatic_3d.toml",
@@ -186,22 +209,17 @@ fn run_dam_break(case: &str, name: &str, dp: f64) -> (f64, Vec<(f64, f64, f64)>)
     (worst, rows)
 }
 
-/// The criterion: within 10% of the data for T <= 3 at L/36.
-/// Known gap: 10.4% at T = 2.7 (docs/validation.md).
+/// The criterion: within 10% of the data for T <= 3 at L/36, and the physical bounds
+/// of `run_dam_break`. With gamma at every step instead of the case's `gamma_dt` the front
+/// was 10.3% ahead at T = 2.72 (docs/validation.md).
 #[test]
-#[ignore = "known gap: dam-break front 10.3% ahead of the data at T = 2.7 (docs/validation.md)"]
 fn dam_break_2d_front_within_10_percent() {
-    let (worst, _) = run_dam_break("dam_break_2d.toml", "dam_break_2d_strict", 0.004);
+    let (worst, _) = run_dam_break("dam_break_2d.toml", "dam_break_2d", 0.004);
     assert!(
         worst < 0.10,
         "surge front off by {:.1}% (limit 10%)",
         100.0 * worst
     );
-}
-
-#[test]
-fn dam_break_2d_front_advances_within_physical_bounds() {
-    run_dam_break("dam_break_2d.toml", "dam_break_2d", 0.004);
 }
 
 #[test]
