@@ -141,11 +141,9 @@ def main():
         cmin = ""
         if circ:
             raw, traw = min((c[1], c[0]) for c in circ)
-            filt = [(c[2], c[0]) for c in circ]
-            cmin = f", c_min raw {raw:.4f} at t = {traw:.2f} ({100 * (raw / C_MIN - 1):+.1f}%)"
-            if filt:
-                f, tf = min(filt)
-                cmin += f", filtered {f:.4f} at t = {tf:.2f} ({100 * (f / C_MIN - 1):+.1f}%)"
+            f, tf = min((c[2], c[0]) for c in circ)
+            cmin = (f", c_min raw {raw:.4f} at t = {traw:.2f} ({100 * (raw / C_MIN - 1):+.1f}%), "
+                    f"filtered {f:.4f} at t = {tf:.2f} ({100 * (f / C_MIN - 1):+.1f}%)")
             c0 = min(circ, key=lambda c: c[0])
             cmin += f"; on the initial circle raw {c0[1]:.4f}, filtered {c0[2]:.4f}"
         print(f"h = 1/{1 / dp:.0f}: V_max {v[k]:.4f} at t = {t[k]:.3f} ({100 * (v[k] / V_MAX - 1):+.1f}%), "

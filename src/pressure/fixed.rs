@@ -1,7 +1,7 @@
 //! Reproducible sums: the same bits on any number of ranks and threads.
 //!
-//! Each term is multiplied by a power of two (the scale), cut exactly into an integer part
-//! and a 48-bit fraction, and the parts are added as integers (two i64 per chunk of at most
+//! Each term is multiplied by a power of two (the scale), split exactly into an integer part
+//! and a fraction, the fraction rounded to 48 bits, and the parts are added as integers (two i64 per chunk of at most
 //! SUM_CHUNK terms, then i128); integer addition does not depend on order. The rank partials travel as three 40-bit words each, so their sum over ranks is
 //! exact too (up to 2^23 ranks). The scale comes from a global bound of the terms'
 //! magnitude, so that even `n_bound` terms of that size fit: the largest term maps below
@@ -217,8 +217,8 @@ mod tests {
 
     #[test]
     fn terms_on_the_fixed_point_grid_are_summed_exactly() {
-        // a = k 2^-48 with |k| < 2^60 is exact in f64 when k has at most 53 significant
-        // bits; the accumulator must return sum k exactly, for either sign.
+        // a = v 2^-48 with |v| < 2^49 and at most 42 significant bits is exact in f64; the
+        // accumulator must return sum v exactly, for either sign.
         let mut acc = Acc::default();
         let mut want: i128 = 0;
         let mut k: i64 = 0x1234_5678_9abc;
