@@ -125,11 +125,16 @@ impl CaseReport {
         let on = |b: bool| if b { "on" } else { "off" };
         println!(
             "pressure gradient: {}, correction {} (on free-surface particles: {}); free surface \
-             beta = {}",
+             beta = {}{}",
             pr.gradient,
             on(pr.gradient_correction),
             on(pr.gradient_correction && case.surface_correction()),
-            pr.surface_beta
+            pr.surface_beta,
+            if pr.surface_density > 0.0 {
+                format!(", or n < {} n0", pr.surface_density)
+            } else {
+                String::new()
+            }
         );
         let col = &case.collision;
         if col.enabled {
@@ -1180,12 +1185,13 @@ impl<const D: usize> Simulation<D> {
         });
 
         // 6. Pressure Poisson equation: assemble and solve.
+        let (div_weight, pnd_weight) = self.source.weights(self.case.pressure.gamma_at(dt));
         let prm = PpeParams {
             c_lap: self.c_ppe,
             laplacian: self.laplacian,
             n0: self.consts.n0,
-            div_weight: self.source.weights(self.case.pressure.gamma_at(dt)).0,
-            pnd_weight: self.source.weights(self.case.pressure.gamma_at(dt)).1,
+            div_weight,
+            pnd_weight,
             dt,
             alpha: self.case.pressure.compressibility,
             re,
