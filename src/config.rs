@@ -261,6 +261,13 @@ pub struct Walls {
     /// each must also be listed in `faces` (walls.rs).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub slip: Vec<String>,
+    /// Whether a wall particle's number-density deficit (n* < n0) enters its PPE source, so
+    /// that the wall pulls fluid toward it (seed eq. 9 as written). Off by default: a wall
+    /// particle's number-density term keeps only its compression part (ppe.rs), since a
+    /// wall above the water line or at a corner lacks neighbours by geometry, not because
+    /// fluid was pulled away from it.
+    #[serde(default)]
+    pub suction: bool,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

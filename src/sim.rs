@@ -122,6 +122,16 @@ impl CaseReport {
             ),
             None => println!("PPE source: {}, gamma = {} at every step", pr.source, pr.gamma),
         }
+        if !case.walls.faces.is_empty() {
+            println!(
+                "walls: {}",
+                if case.walls.suction {
+                    "a wall's number-density deficit pulls (walls.suction = true)"
+                } else {
+                    "a wall's number-density term keeps its compression part only (walls.suction = false)"
+                }
+            );
+        }
         let on = |b: bool| if b { "on" } else { "off" };
         println!(
             "pressure gradient: {}, correction {} (on free-surface particles: {}); free surface \
@@ -1195,6 +1205,7 @@ impl<const D: usize> Simulation<D> {
             dt,
             alpha: self.case.pressure.compressibility,
             re,
+            wall_suction: self.case.walls.suction,
         };
         timers.time(Phase::Assembly, || {
             let inp = PpeInputs {

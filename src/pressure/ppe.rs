@@ -73,6 +73,9 @@ pub struct PpeParams {
     /// Quasi-compressibility [1/Pa].
     pub alpha: f64,
     pub re: f64,
+    /// A wall particle's number-density deficit enters its source (`walls.suction`); if
+    /// not, only its excess does, and a wall never pulls fluid toward it.
+    pub wall_suction: bool,
 }
 
 /// Per-particle inputs of the assembly.
@@ -172,8 +175,11 @@ impl PpeSystem {
                     });
                     counts.push((cols.len() - before) as u32);
                     diag.push(d);
-                    let s = prm.div_weight * inp.div[i] / prm.dt
-                        - prm.pnd_weight / dt2 * (inp.n[i] / prm.n0 - 1.0);
+                    let mut dn = inp.n[i] / prm.n0 - 1.0;
+                    if !prm.wall_suction && inp.kind[i] == Kind::Wall {
+                        dn = dn.max(0.0);
+                    }
+                    let s = prm.div_weight * inp.div[i] / prm.dt - prm.pnd_weight / dt2 * dn;
                     rhs.push(-s);
                 }
                 (counts, cols, vals, diag, rhs)
@@ -197,5 +203,77 @@ impl PpeSystem {
             m.diag.extend_from_slice(diag);
             self.rhs.extend_from_slice(rhs);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lattice::{Lattice, LatticeConstants};
+    use crate::neighbor::{build_list, CellGrid};
+
+    /// Right-hand side of the row of particle `i` in a patch of hex lattice, where every
+    /// particle is a PPE unknown of kind `kind_i` (i) or fluid (the rest), with number
+    /// density `n_ratio` n0 and no divergence.
+    fn rhs_of(kind_i: Kind, n_ratio: f64, wall_suction: bool) -> f64 {
+        let (dp, re, dt) = (0.01, 0.021, 1e-3);
+        let pos = Lattice::Hex.sites_in_box::<2>(
+            dp,
+            &[0.0; 2],
+            &[-4.0 * dp, -4.0 * dp],
+            &[4.0 * dp, 4.0 * dp],
+        );
+        let n = pos.len();
+        let i = (0..n)
+            .min_by(|&a, &b| pos[a].norm().total_cmp(&pos[b].norm()))
+            .unwrap_or(0);
+        let ids: Vec<u64> = (0..n as u64).collect();
+        let grid = CellGrid::build(&pos, &ids, re);
+        let mut list = NeighborList::default();
+        build_list(&pos, n, re, &grid, &mut list, |_| true);
+        let n0 = LatticeConstants::compute::<2>(Lattice::Hex, dp, re).n0;
+        let mut kind = vec![Kind::Fluid; n];
+        kind[i] = kind_i;
+        let (rho, surface, div) = (vec![1000.0; n], vec![false; n], vec![0.0; n]);
+        let nd = vec![n_ratio * n0; n];
+        let inp = PpeInputs {
+            pos: &pos,
+            kind: &kind,
+            rho: &rho,
+            surface: &surface,
+            n: &nd,
+            div: &div,
+        };
+        let prm = PpeParams {
+            c_lap: 1.0,
+            laplacian: super::super::LaplacianScheme::Standard,
+            n0,
+            div_weight: 0.99,
+            pnd_weight: 0.01,
+            dt,
+            alpha: 0.0,
+            re,
+            wall_suction,
+        };
+        let mut sys = PpeSystem::default();
+        sys.assemble(&inp, n, &list, &prm);
+        sys.rhs[sys.row_of[i] as usize]
+    }
+
+    #[test]
+    fn a_wall_number_density_deficit_pulls_only_with_walls_suction() {
+        let fluid = rhs_of(Kind::Fluid, 0.9, false);
+        // A fluid particle short of neighbours pulls: -(gamma / dt^2)(0.9 - 1) negated.
+        assert!(
+            (fluid + 0.01 / 1e-6 * 0.1).abs() < 1e-9 * fluid.abs(),
+            "{fluid}"
+        );
+        assert_eq!(rhs_of(Kind::Wall, 0.9, false), 0.0);
+        assert_eq!(rhs_of(Kind::Wall, 0.9, true), fluid);
+        // A crowded wall pushes either way, as a fluid particle does.
+        let crowded = rhs_of(Kind::Fluid, 1.1, false);
+        assert!(crowded > 0.0);
+        assert_eq!(rhs_of(Kind::Wall, 1.1, false), crowded);
+        assert_eq!(rhs_of(Kind::Wall, 1.1, true), crowded);
     }
 }
