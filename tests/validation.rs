@@ -168,6 +168,22 @@ fn hydrostatic_3d_no_loss_and_lower_half_within_3_percent() {
     assert!(vmax < 0.1, "max speed {vmax:.3} m/s (limit 0.1)");
 }
 
+/// The criterion on a 3D column without side walls (periodic in x and y), with the
+/// gradient correction on the free-surface layer: the free surface and the PPE meet it in 3D
+/// away from walls (+1.45% at the third layer measured, at rest within 0.25 s), so the gap
+/// of the walled tank above is where the free surface meets the side walls.
+#[test]
+fn hydrostatic_column_3d_pressure_within_3_percent_and_at_rest() {
+    let name = "hydrostatic_column_3d";
+    let errs = hydrostatic_errors("hydrostatic_column_3d.toml", name, HCP_LAYER * 0.01);
+    let worst = errs.iter().map(|e| e.1.abs()).fold(0.0, f64::max);
+    assert!(worst < 0.03, "worst error {:.2}% (limit 3%)", 100.0 * worst);
+    let stats = read_stats(&out_dir_keep(name));
+    let vmax = stats["max_speed"].iter().cloned().fold(0.0, f64::max);
+    eprintln!("{name}: max speed {vmax:.4} m/s");
+    assert!(vmax < 0.02, "max speed {vmax:.4} m/s (limit 0.02)");
+}
+
 /// Surge front against the data: the largest relative error of Z over the tabulated T <= t_max.
 fn dam_break_error(out: &std::path::Path, dp: f64) -> (f64, Vec<(f64, f64, f64)>) {
     let stats = read_stats(out);
