@@ -128,7 +128,7 @@ impl CaseReport {
                 if case.walls.suction {
                     "a wall's number-density deficit pulls (walls.suction = true)"
                 } else {
-                    "a wall's number-density term keeps its compression part only (walls.suction = false)"
+                    "next to a free surface a wall's number-density term keeps its compression part only (walls.suction = false)"
                 }
             );
         }
