@@ -261,11 +261,12 @@ pub struct Walls {
     /// each must also be listed in `faces` (walls.rs).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub slip: Vec<String>,
-    /// Whether the number-density deficit (n* < n0) of a wall particle with a free-surface
-    /// neighbour enters its PPE source, so that the wall pulls fluid toward it (seed eq. 9
-    /// as written). Off by default: there a wall's number-density term keeps only its
-    /// compression part (ppe.rs), since next to void (above the water line, at a corner) a
-    /// wall lacks neighbours by geometry, not because fluid was pulled away from it.
+    /// Whether a wall particle's number-density deficit (n* < n0) enters its PPE source, so
+    /// that the wall pulls fluid toward it (seed eq. 9 as written), in a run where the free
+    /// surface is judged. Off by default: there a wall's number-density term keeps only its
+    /// compression part (ppe.rs, `Simulation::wall_suction`), since next to void (above the
+    /// water line, at a corner) a wall lacks neighbours by geometry, not because fluid was
+    /// pulled away from it. Without a free surface walls pull either way.
     #[serde(default)]
     pub suction: bool,
 }

@@ -65,6 +65,8 @@ pub struct CaseReport {
     pub tension: Option<TensionReport>,
     /// The PPE Laplacian and its constant C [1/m^2].
     pub laplacian: (LaplacianScheme, f64),
+    /// A wall particle's number-density deficit pulls (`Simulation::wall_suction`).
+    pub wall_suction: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -126,9 +128,14 @@ impl CaseReport {
             println!(
                 "walls: {}",
                 if case.walls.suction {
-                    "a wall's number-density deficit pulls (walls.suction = true)"
+                    "a wall's number-density deficit pulls, as seed eq. 9 has it (walls.suction \
+                     = true)"
+                } else if self.wall_suction {
+                    "a wall's number-density deficit pulls, as seed eq. 9 has it (no free-surface \
+                     judgement: particles fill the domain)"
                 } else {
-                    "next to a free surface a wall's number-density term keeps its compression part only (walls.suction = false)"
+                    "a wall's number-density term keeps its compression part only (free \
+                     surface judged, walls.suction = false)"
                 }
             );
         }
@@ -802,6 +809,15 @@ impl<const D: usize> Simulation<D> {
     }
 
     /// Counts over all ranks. Collective.
+    /// Whether a wall particle's number-density deficit enters its PPE source (seed eq. 9
+    /// as written): with `walls.suction`, or where no free surface is judged (a domain
+    /// filled with particles: a deficit there is a density error). Where one is, only a
+    /// wall's excess enters: next to void its deficit is geometry, and a wall above the
+    /// water line or at a container's edge would pull fluid toward it.
+    pub fn wall_suction(&self) -> bool {
+        self.case.walls.suction || !self.free_surface
+    }
+
     pub fn report(&self, comm: &Comm) -> CaseReport {
         let mut scene_counts = SceneCounts::of(&self.p, self.case.fluids.len());
         for c in scene_counts.per_fluid.iter_mut() {
@@ -901,6 +917,7 @@ impl<const D: usize> Simulation<D> {
                         }
                     })
                 }),
+            wall_suction: self.wall_suction(),
         }
     }
 
@@ -1205,7 +1222,7 @@ impl<const D: usize> Simulation<D> {
             dt,
             alpha: self.case.pressure.compressibility,
             re,
-            wall_suction: self.case.walls.suction,
+            wall_suction: self.wall_suction(),
         };
         timers.time(Phase::Assembly, || {
             let inp = PpeInputs {

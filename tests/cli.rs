@@ -149,6 +149,38 @@ fn check_prints_counts_and_limits() {
     }
 }
 
+/// Walls keep the compression part of their number-density term only where the free
+/// surface is judged (void within the domain), unless `walls.suction` is set; in a closed
+/// domain that particles fill (no judgement) they pull, as seed eq. 9 has it.
+#[test]
+fn walls_pull_only_without_a_free_surface_or_with_suction() {
+    let line = |case: &str, sets: &[&str]| {
+        let path = root().join("cases").join(case);
+        let mut args = vec!["check", path.to_str().unwrap_or_default()];
+        for s in sets {
+            args.extend(["--set", s]);
+        }
+        let (ok, out) = mpsflow(&args);
+        assert!(ok, "{out}");
+        out.lines()
+            .find(|l| l.starts_with("walls:"))
+            .unwrap_or_default()
+            .to_string()
+    };
+    let free = line("dam_break_2d.toml", &[]);
+    assert!(free.contains("compression part only"), "{free}");
+    let forced = line("dam_break_2d.toml", &["walls.suction=true"]);
+    assert!(
+        forced.contains("deficit pulls") && forced.contains("walls.suction = true"),
+        "{forced}"
+    );
+    let filled = line("hysing_2d.toml", &[]);
+    assert!(
+        filled.contains("deficit pulls") && filled.contains("particles fill"),
+        "{filled}"
+    );
+}
+
 #[test]
 fn bad_case_exits_nonzero_and_writes_nothing() {
     let out = out_dir("bad_case");

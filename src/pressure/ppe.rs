@@ -7,10 +7,9 @@
 //! (C and K the Laplacian of laplacian.rs: 2d / (lambda n0) and w_ij for the standard one),
 //! negated so that the matrix is symmetric positive definite. Rows exist for fluid and wall
 //! particles that are not on the free surface; free-surface particles are Dirichlet p = 0
-//! and dummy particles take no part. The row of a wall particle with a free-surface
-//! neighbour keeps only the compression part of its number-density term, max(n*_i / n0 - 1,
-//! 0), unless `walls.suction` is set: next to void a wall's deficit is geometry, and it must
-//! not pull fluid toward the wall.
+//! and dummy particles take no part. Unless `wall_suction` is set (see `PpeParams`), a
+//! wall row keeps only the compression part of its number-density term, max(n*_i / n0 - 1,
+//! 0): a wall then never pulls fluid toward it.
 
 use rayon::prelude::*;
 
@@ -76,8 +75,8 @@ pub struct PpeParams {
     /// Quasi-compressibility [1/Pa].
     pub alpha: f64,
     pub re: f64,
-    /// A wall particle's number-density deficit enters its source (`walls.suction`); if
-    /// not, only its excess does where the wall has a free-surface neighbour.
+    /// A wall particle's number-density deficit enters its source; if not, only its excess
+    /// does. Set by the simulation from `walls.suction` and the free-surface judgement.
     pub wall_suction: bool,
 }
 
@@ -158,8 +157,6 @@ impl PpeSystem {
                     let rho_i = inp.rho[i];
                     let mut d = prm.alpha / dt2;
                     let before = cols.len();
-                    // A Dirichlet (free-surface) neighbour: void within reach.
-                    let mut near_surface = false;
                     list.for_each_within(i, inp.pos, re, |j, _, _, w| {
                         if inp.kind[j] == Kind::Dummy {
                             return;
@@ -176,14 +173,12 @@ impl PpeSystem {
                         if cj != u32::MAX {
                             cols.push(cj);
                             vals.push(-coef);
-                        } else {
-                            near_surface = true;
                         }
                     });
                     counts.push((cols.len() - before) as u32);
                     diag.push(d);
                     let mut dn = inp.n[i] / prm.n0 - 1.0;
-                    if !prm.wall_suction && near_surface && inp.kind[i] == Kind::Wall {
+                    if !prm.wall_suction && inp.kind[i] == Kind::Wall {
                         dn = dn.max(0.0);
                     }
                     let s = prm.div_weight * inp.div[i] / prm.dt - prm.pnd_weight / dt2 * dn;
@@ -220,10 +215,9 @@ mod tests {
     use crate::neighbor::{build_list, CellGrid};
 
     /// Right-hand side of the row of particle `i` in a patch of hex lattice, where particle
-    /// i is of kind `kind_i` and the rest fluid, all with number density `n_ratio` n0 and no
-    /// divergence; with `surface_above`, the particles more than 1.5 d_p above i (two rows up
-    /// and beyond, within r_e = 2.1 d_p of it) are free-surface (Dirichlet) particles.
-    fn rhs_of(kind_i: Kind, n_ratio: f64, wall_suction: bool, surface_above: bool) -> f64 {
+    /// i is of kind `kind_i` and the rest fluid, all PPE unknowns with number density
+    /// `n_ratio` n0 and no divergence.
+    fn rhs_of(kind_i: Kind, n_ratio: f64, wall_suction: bool) -> f64 {
         let (dp, re, dt) = (0.01, 0.021, 1e-3);
         let pos = Lattice::Hex.sites_in_box::<2>(
             dp,
@@ -242,11 +236,7 @@ mod tests {
         let n0 = LatticeConstants::compute::<2>(Lattice::Hex, dp, re).n0;
         let mut kind = vec![Kind::Fluid; n];
         kind[i] = kind_i;
-        let surface: Vec<bool> = pos
-            .iter()
-            .map(|x| surface_above && x.y > pos[i].y + 1.5 * dp)
-            .collect();
-        let (rho, div) = (vec![1000.0; n], vec![0.0; n]);
+        let (rho, surface, div) = (vec![1000.0; n], vec![false; n], vec![0.0; n]);
         let nd = vec![n_ratio * n0; n];
         let inp = PpeInputs {
             pos: &pos,
@@ -273,24 +263,20 @@ mod tests {
     }
 
     #[test]
-    fn a_wall_number_density_deficit_pulls_only_away_from_a_free_surface_or_with_suction() {
-        let fluid = rhs_of(Kind::Fluid, 0.9, false, true);
+    fn a_wall_number_density_deficit_pulls_only_with_wall_suction() {
+        let fluid = rhs_of(Kind::Fluid, 0.9, false);
         // A fluid particle short of neighbours pulls: -(gamma / dt^2)(0.9 - 1) negated.
         assert!(
             (fluid + 0.01 / 1e-6 * 0.1).abs() < 1e-9 * fluid.abs(),
             "{fluid}"
         );
-        assert_eq!(rhs_of(Kind::Fluid, 0.9, false, false), fluid);
-        // Next to a free surface a wall's deficit is geometry: no pull, unless walls.suction.
-        assert_eq!(rhs_of(Kind::Wall, 0.9, false, true), 0.0);
-        assert_eq!(rhs_of(Kind::Wall, 0.9, true, true), fluid);
-        // Away from one (a closed, filled box) it is a density error, and pulls.
-        assert_eq!(rhs_of(Kind::Wall, 0.9, false, false), fluid);
-        // A crowded wall pushes in every case, as a fluid particle does.
-        let crowded = rhs_of(Kind::Fluid, 1.1, false, true);
+        assert_eq!(rhs_of(Kind::Fluid, 0.9, true), fluid);
+        assert_eq!(rhs_of(Kind::Wall, 0.9, false), 0.0);
+        assert_eq!(rhs_of(Kind::Wall, 0.9, true), fluid);
+        // A crowded wall pushes either way, as a fluid particle does.
+        let crowded = rhs_of(Kind::Fluid, 1.1, false);
         assert!(crowded > 0.0);
-        for (suction, surface) in [(false, true), (true, true), (false, false)] {
-            assert_eq!(rhs_of(Kind::Wall, 1.1, suction, surface), crowded);
-        }
+        assert_eq!(rhs_of(Kind::Wall, 1.1, false), crowded);
+        assert_eq!(rhs_of(Kind::Wall, 1.1, true), crowded);
     }
 }
