@@ -104,8 +104,9 @@ fn hydrostatic_2d_pressure_within_3_percent() {
 /// A smaller time step must not set the tank moving. With gamma at every step (seed eq. 9
 /// as written) the number-density term's pressure grows as 1/dt^2 and pulls on the second
 /// row, whose neighbourhood the free surface truncates (n = 0.96 n0 on the lattice): at
-/// dt_max = 2.5e-4 s the tank moved at 0.21 m/s within 0.25 s. The case's `gamma_dt` keeps
-/// that pressure independent of dt (0.008 m/s measured).
+/// dt_max = 2.5e-4 s the tank reached 0.082 m/s within 1 s (`scripts/timestep`; 0.21 m/s
+/// within 0.25 s before `walls.suction = false`). The case's `gamma_dt` keeps that pressure
+/// independent of dt (0.007 m/s measured).
 #[test]
 fn hydrostatic_2d_stays_at_rest_at_a_quarter_of_the_time_step() {
     let out = out_dir("hydrostatic_2d_small_dt");
@@ -113,20 +114,17 @@ fn hydrostatic_2d_stays_at_rest_at_a_quarter_of_the_time_step() {
         NP,
         "hydrostatic_2d.toml",
         &out,
-        &[
-            "time.dt_max=2.5e-4",
-            "time.end=0.25",
-            "output.interval=0.25",
-        ],
+        &["time.dt_max=2.5e-4", "time.end=1.0", "output.interval=0.25"],
     );
     let stats = read_stats(&out);
     let vmax = stats["max_speed"].iter().cloned().fold(0.0, f64::max);
     assert!(vmax < 0.03, "max speed {vmax:.3} m/s (limit 0.03)");
 }
 
-/// The criterion in 3D. Known gap: 10.6% high at the third layer (docs/validation.md).
+/// The criterion in 3D. Known gap: 14.7% high at the third layer of the walled tank
+/// (docs/validation.md; the column without side walls meets it, test below).
 #[test]
-#[ignore = "known gap: 3D pressure 10.6% high at the third layer (docs/validation.md)"]
+#[ignore = "known gap: 3D walled tank 14.7% high at the third layer (docs/validation.md)"]
 fn hydrostatic_3d_pressure_within_3_percent() {
     let errs = hydrostatic_errors(
         "hydrostatic_3d.toml",
