@@ -808,7 +808,6 @@ impl<const D: usize> Simulation<D> {
         (0..self.p.n_owned).map(|i| self.work(i)).sum()
     }
 
-    /// Counts over all ranks. Collective.
     /// Whether a wall particle's number-density deficit enters its PPE source (seed eq. 9
     /// as written): with `walls.suction`, or where no free surface is judged (a domain
     /// filled with particles: a deficit there is a density error). Where one is, only a
@@ -818,6 +817,7 @@ impl<const D: usize> Simulation<D> {
         self.case.walls.suction || !self.free_surface
     }
 
+    /// Counts over all ranks. Collective.
     pub fn report(&self, comm: &Comm) -> CaseReport {
         let mut scene_counts = SceneCounts::of(&self.p, self.case.fluids.len());
         for c in scene_counts.per_fluid.iter_mut() {
