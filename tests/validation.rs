@@ -158,7 +158,7 @@ fn hydrostatic_3d_no_loss_and_lower_half_within_3_percent() {
     );
     // At rest: with walls.suction = true (a wall's number-density deficit pulls, seed eq. 9
     // as written) the wall particles at the tank's vertical edges above the water line sat
-    // at -50 to -86 Pa and pulled the top layer's corner particles, 0.06-0.20 m/s over the
+    // at down to -86 Pa and pulled the top layer's corner particles, 0.06-0.20 m/s over the
     // run; without that pull 0.03-0.07 m/s (docs/validation.md).
     let stats = read_stats(&out_dir_keep(name));
     let vmax = stats["max_speed"].iter().cloned().fold(0.0, f64::max);
