@@ -34,8 +34,8 @@ def main():
     hi = np.array(case["domain"]["hi"], float)
     layer = dp * (np.sqrt(2.0 / 3.0) if dim == 3 else np.sqrt(3.0) / 2.0)
     files = sorted(glob.glob(os.path.join(a.run, "snapshots", "snap_*.h5")))
-    f0 = h5py.File(files[0], "r")
-    x0, k0, id0 = f0["position"][:], f0["kind"][:], f0["id"][:]
+    with h5py.File(files[0], "r") as f0:
+        x0, k0, id0 = f0["position"][:], f0["kind"][:], f0["id"][:]
     up = dim - 1
     top = x0[k0 == 0, up].max()
     walls = np.where((k0 == 1) & (x0[:, up] > top - (a.layers + 0.5) * layer))[0]
@@ -47,27 +47,26 @@ def main():
         sides += (near_lo | near_hi).astype(int)
     place = np.where(sides >= 2, "edge", "face")
     level = np.round((x0[walls, up] - top) / layer).astype(int)
-    # Neighbour counts in the first snapshot.
-    n0_count = None
-    counts = np.zeros(len(walls), int)
-    for c, i in enumerate(walls):
+    # Neighbour counts in the first snapshot, and N0: the count of the fluid particle
+    # nearest the middle of the fluid.
+    def count(i):
         d = np.linalg.norm(x0 - x0[i], axis=1)
-        counts[c] = np.count_nonzero((d > 0) & (d < re))
-    interior = np.where(k0 == 0)[0]
-    if len(interior):
-        mid = interior[np.argmin(np.linalg.norm(x0[interior] - 0.5 * (lo + hi), axis=1))]
-        d = np.linalg.norm(x0 - x0[mid], axis=1)
-        n0_count = np.count_nonzero((d > 0) & (d < re))
+        return np.count_nonzero((d > 0) & (d < re))
+
+    counts = np.array([count(i) for i in walls])
+    fluid = np.where(k0 == 0)[0]
+    mid = 0.5 * (x0[fluid].min(axis=0) + x0[fluid].max(axis=0))
+    n0_count = count(fluid[np.argmin(np.linalg.norm(x0[fluid] - mid, axis=1))])
     # Time-averaged pressures by id.
     want = {int(v): c for c, v in enumerate(id0[walls])}
     psum = np.zeros(len(walls))
     pzero = np.zeros(len(walls))
     nsnap = 0
     for fn in files:
-        f = h5py.File(fn, "r")
-        if f.attrs["time"] < a.t0:
-            continue
-        ids, p = f["id"][:], f["pressure"][:]
+        with h5py.File(fn, "r") as f:
+            if f.attrs["time"] < a.t0:
+                continue
+            ids, p = f["id"][:], f["pressure"][:]
         for j, v in enumerate(ids):
             c = want.get(int(v))
             if c is not None:
@@ -85,7 +84,7 @@ def main():
             m = (level == lv) & (place == pl)
             if not m.any():
                 continue
-            nn = counts[m] / n0_count if n0_count else counts[m] * np.nan
+            nn = counts[m] / n0_count
             print(f"  {lv:+13d}  {pl:5s}  {m.sum():5d}  {pm[m].mean():11.1f}   "
                   f"{pm[m].min():8.1f} .. {pm[m].max():7.1f}  {100 * pz[m].mean():5.0f}%  "
                   f"{nn.min():.2f}-{nn.max():.2f}")
