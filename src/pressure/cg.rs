@@ -159,21 +159,17 @@ pub fn solve<R: Reduce>(
             .par_chunks_mut(CH)
             .enumerate()
             .map(|(c, qc)| {
-                let mut m = Bound::default();
-                let mut acc = Acc::default();
-                let mut f = 0.0;
                 for (k, qk) in qc.iter_mut().enumerate() {
-                    let i = c * CH + k;
-                    *qk = a.row_times(i, ps);
-                    let t = ps[i] * *qk;
-                    if reproducible {
-                        m.add(t);
-                        acc.add(t * s_pq);
-                    } else {
-                        f += t;
-                    }
+                    *qk = a.row_times(c * CH + k, ps);
                 }
-                (m.get(), acc.value(), f)
+                // The sums in a second pass over the chunk (in L1), which vectorises.
+                let pc = &ps[c * CH..c * CH + qc.len()];
+                if reproducible {
+                    let (m, acc) = fixed::dot_chunk(pc, qc, s_pq);
+                    (m.get(), acc.value(), 0.0)
+                } else {
+                    (0.0, 0, pc.iter().zip(qc.iter()).map(|(x, y)| x * y).sum())
+                }
             })
             .collect::<Vec<_>>();
         st.matvec_seconds += t0.elapsed().as_secs_f64();
@@ -201,27 +197,26 @@ pub fn solve<R: Reduce>(
             .zip(r.par_chunks_mut(CH))
             .enumerate()
             .map(|(c, (xc, rc))| {
-                let mut m = [Bound::default(); 2];
-                let mut acc = [Acc::default(); 2];
-                let mut f = [0.0; 2];
-                for k in 0..xc.len() {
-                    let i = c * CH + k;
-                    xc[k] += alpha * ps[i];
-                    let ri = rc[k] - alpha * qs[i];
-                    rc[k] = ri;
-                    let r2 = ri * ri;
-                    let t = [r2, r2 * inv_d[i]];
-                    if reproducible {
-                        m[0].add(t[0]);
-                        m[1].add(t[1]);
-                        acc[0].add(t[0] * s_r[0]);
-                        acc[1].add(t[1] * s_r[1]);
-                    } else {
-                        f[0] += t[0];
-                        f[1] += t[1];
-                    }
+                let i0 = c * CH;
+                let (pc, qc) = (&ps[i0..i0 + xc.len()], &qs[i0..i0 + xc.len()]);
+                for ((xk, rk), (pk, qk)) in xc.iter_mut().zip(rc.iter_mut()).zip(pc.iter().zip(qc))
+                {
+                    *xk += alpha * pk;
+                    *rk -= alpha * qk;
                 }
-                (m.map(Bound::get), acc.map(Acc::value), f)
+                let dc = &inv_d[i0..i0 + xc.len()];
+                if reproducible {
+                    let (m, acc) = fixed::norm_chunk(rc, dc, s_r);
+                    (m.map(Bound::get), acc.map(Acc::value), [0.0; 2])
+                } else {
+                    let mut f = [0.0; 2];
+                    for (ri, di) in rc.iter().zip(dc) {
+                        let r2 = ri * ri;
+                        f[0] += r2;
+                        f[1] += r2 * di;
+                    }
+                    ([0.0; 2], [0; 2], f)
+                }
             })
             .collect::<Vec<_>>();
         let rs: &[f64] = r;
@@ -260,9 +255,10 @@ pub fn solve<R: Reduce>(
         let beta = rz_new / rz;
         rz = rz_new;
         p[..n].par_chunks_mut(CH).enumerate().for_each(|(c, pc)| {
-            for (k, pk) in pc.iter_mut().enumerate() {
-                let i = c * CH + k;
-                *pk = inv_d[i] * rs[i] + beta * *pk;
+            let i0 = c * CH;
+            let (dc, rc) = (&inv_d[i0..i0 + pc.len()], &rs[i0..i0 + pc.len()]);
+            for ((pk, di), ri) in pc.iter_mut().zip(dc).zip(rc) {
+                *pk = di * ri + beta * *pk;
             }
         });
     }

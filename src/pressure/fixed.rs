@@ -111,6 +111,38 @@ impl Acc {
     }
 }
 
+/// The bound and fixed-point sum of x[i] y[i] over one chunk (at most SUM_CHUNK terms), at
+/// `scale`. A loop of streaming loads with no gathers, written so that the compiler
+/// vectorises it; the result is the same as `Bound::add` and `Acc::add` term by term.
+#[inline]
+pub fn dot_chunk(x: &[f64], y: &[f64], scale: f64) -> (Bound, Acc) {
+    let mut m = Bound::default();
+    let mut acc = Acc::default();
+    for (a, b) in x.iter().zip(y) {
+        let t = a * b;
+        m.add(t);
+        acc.add(t * scale);
+    }
+    (m, acc)
+}
+
+/// The bounds and fixed-point sums of r[i]^2 and r[i]^2 w[i] over one chunk, at `scale`
+/// (vectorised like `dot_chunk`).
+#[inline]
+pub fn norm_chunk(r: &[f64], w: &[f64], scale: [f64; 2]) -> ([Bound; 2], [Acc; 2]) {
+    let (mut m0, mut m1) = (Bound::default(), Bound::default());
+    let (mut a0, mut a1) = (Acc::default(), Acc::default());
+    for (ri, wi) in r.iter().zip(w) {
+        let r2 = ri * ri;
+        let t1 = r2 * wi;
+        m0.add(r2);
+        m1.add(t1);
+        a0.add(r2 * scale[0]);
+        a1.add(t1 * scale[1]);
+    }
+    ([m0, m1], [a0, a1])
+}
+
 /// Sums the rank partials exactly and converts back: sum / scale, NaN for a zero scale
 /// with a non-finite bound, 0 for a zero bound. Collective.
 pub fn reduce<const K: usize, R: Reduce>(
@@ -259,6 +291,34 @@ mod tests {
         let comm = Comm::serial();
         let s = exact_sums(3, 3, [m], &comm, |i| [t[i]]);
         assert!(s[0].is_nan());
+    }
+
+    #[test]
+    fn chunk_sums_match_the_term_by_term_accumulators() {
+        let n = 3001;
+        let x: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.71).sin() * 1e3).collect();
+        let y: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.13).cos() - 0.2).collect();
+        let w: Vec<f64> = (0..n).map(|i| 1.0 / (1.0 + i as f64)).collect();
+        let bits = bits_for(n as u64);
+        let (s0, s1) = (scale_for(1e3, bits, 4), scale_for(1e6, bits, 4));
+        let (mut m, mut acc) = (Bound::default(), Acc::default());
+        let (mut mr, mut ar) = ([Bound::default(); 2], [Acc::default(); 2]);
+        for i in 0..n {
+            let t = x[i] * y[i];
+            m.add(t);
+            acc.add(t * s0);
+            let r2 = x[i] * x[i];
+            mr[0].add(r2);
+            mr[1].add(r2 * w[i]);
+            ar[0].add(r2 * s1);
+            ar[1].add(r2 * w[i] * s1);
+        }
+        let (m2, acc2) = dot_chunk(&x, &y, s0);
+        assert_eq!((m2.get(), acc2.value()), (m.get(), acc.value()));
+        let (mr2, ar2) = norm_chunk(&x, &w, [s1, s1]);
+        assert_eq!(mr2.map(Bound::get), mr.map(Bound::get));
+        assert_eq!(ar2.map(Acc::value), ar.map(Acc::value));
+        assert_ne!(acc.value(), 0);
     }
 
     #[test]
