@@ -453,6 +453,21 @@ pub struct ShiftingCfg {
     /// Dimensionless strength A: dr_i = -A d_p^2 grad(n)_i / n0 per step.
     #[serde(default = "default_shifting_coefficient")]
     pub coefficient: f64,
+    /// The time step [s] at which `coefficient` holds: at step dt the strength is
+    /// A min(dt / shifting.dt, 1), so that the shift per unit of simulated time does not grow
+    /// as the step shrinks. Unset: A at every step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+}
+
+impl ShiftingCfg {
+    /// The strength at time step dt (`dt`).
+    pub fn coefficient_at(&self, dt: f64) -> f64 {
+        match self.dt {
+            Some(t) => self.coefficient * (dt / t).min(1.0),
+            None => self.coefficient,
+        }
+    }
 }
 
 fn default_shifting_model() -> String {
@@ -467,6 +482,7 @@ impl Default for ShiftingCfg {
         ShiftingCfg {
             model: default_shifting_model(),
             coefficient: default_shifting_coefficient(),
+            dt: None,
         }
     }
 }
@@ -1304,6 +1320,14 @@ impl Case {
                 "shifting.coefficient".into(),
                 format!("must lie in [0, 1], got {}", sh.coefficient),
             ));
+        }
+        if let Some(v) = sh.dt {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(inv(
+                    "shifting.dt".into(),
+                    format!("must be a time step > 0 in s, got {v}"),
+                ));
+            }
         }
         if !["corrected", "morris"].contains(&st.curvature.as_str()) {
             return Err(inv(

@@ -153,6 +153,19 @@ impl CaseReport {
                 String::new()
             }
         );
+        let sh = &case.shifting;
+        if sh.model != "off" {
+            match sh.dt {
+                Some(t) => println!(
+                    "shifting: {}, A = {} at dt = {t:e} s, scaled by dt / {t:e} s (at most 1)",
+                    sh.model, sh.coefficient
+                ),
+                None => println!(
+                    "shifting: {}, A = {} at every step",
+                    sh.model, sh.coefficient
+                ),
+            }
+        }
         let col = &case.collision;
         if col.enabled {
             println!(
@@ -1360,6 +1373,10 @@ impl<const D: usize> Simulation<D> {
         });
         // 8. Particle shifting (shifting.rs), at the corrected positions of the ghosts too.
         if let Some(sh) = self.shifting {
+            let sh = Shifting {
+                coefficient: self.case.shifting.coefficient_at(dt),
+                ..sh
+            };
             timers.time(Phase::Halo, || {
                 self.halo
                     .forward_vectors(comm, n_owned, &mut self.p.pos, true)

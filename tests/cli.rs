@@ -45,6 +45,7 @@ fn impossible_values_name_the_key() {
             "pressure.gamma_dt=0",
             "`pressure.gamma_dt` must be a time step > 0",
         ),
+        ("shifting.dt=-1e-3", "`shifting.dt` must be a time step > 0"),
     ];
     for (set, want) in cases {
         let e = Case::from_str_with(&base_case(), &[set.to_string()])
@@ -98,6 +99,31 @@ fn gamma_scales_with_the_square_of_the_step_below_gamma_dt_and_stays_at_most_one
     assert!((c.pressure.gamma_at(2.5e-4) - 0.01 / 16.0).abs() < 1e-15);
     assert_eq!(c.pressure.gamma_at(1.0), 1.0);
     assert!(c.to_toml().unwrap().contains("gamma_dt = 0.001"));
+}
+
+#[test]
+fn the_shift_scales_with_the_step_below_shifting_dt_and_never_exceeds_the_coefficient() {
+    let c = Case::from_str_with(&base_case(), &["shifting.coefficient=0.4".to_string()]).unwrap();
+    assert_eq!(
+        c.shifting.coefficient_at(1e-4),
+        0.4,
+        "unset: A at every step"
+    );
+    assert!(!c.to_toml().unwrap().contains("[shifting]\ndt"));
+    let c = Case::from_str_with(
+        &base_case(),
+        &[
+            "shifting.coefficient=0.4".to_string(),
+            "shifting.dt=2e-3".to_string(),
+        ],
+    )
+    .unwrap();
+    assert_eq!(c.shifting.coefficient_at(2e-3), 0.4);
+    assert!((c.shifting.coefficient_at(5e-4) - 0.1).abs() < 1e-15);
+    assert_eq!(c.shifting.coefficient_at(1.0), 0.4);
+    let text = c.to_toml().unwrap();
+    let c2 = Case::from_str_with(&text, &[]).unwrap();
+    assert_eq!(c2.shifting.dt, Some(2e-3), "{text}");
 }
 
 #[test]
@@ -727,4 +753,48 @@ fn the_two_level_preconditioner_solves_the_same_flow_in_fewer_iterations() {
             .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
         assert!(dx < 1e-6 * dp, "{np} rank(s): positions differ by {dx}");
     }
+}
+
+#[test]
+fn shifting_dt_scales_the_shift_of_a_run() {
+    // The Hysing bubble at h = 1/40 (shifting A = 0.4), 20 steps: with shifting.dt far above
+    // the step the shift all but vanishes, and the particles end where they do with shifting
+    // off; with shifting.dt at or below the step the run is the one with A at every step.
+    let run = |name: &str, sets: &[&str]| {
+        let out = out_dir(&format!("shift_dt_{name}"));
+        let mut all = vec!["particles.spacing=0.025", "time.max_steps=20"];
+        all.extend_from_slice(sets);
+        run_case("hysing_2d.toml", &out, &all);
+        snapshots(&out).pop().unwrap()
+    };
+    let on = run("on", &[]);
+    let off = run("off", &["shifting.model=\"off\""]);
+    let far = run("far", &["shifting.dt=1e3"]);
+    let near = run("near", &["shifting.dt=1e-9"]);
+    // Largest coordinate difference, particles matched by id.
+    let diff = |a: &Snapshot, b: &Snapshot| {
+        let d = a.dim;
+        let by_id = |s: &Snapshot| {
+            let mut k: Vec<usize> = (0..s.id.len()).collect();
+            k.sort_by_key(|&i| s.id[i]);
+            k
+        };
+        let (ka, kb) = (by_id(a), by_id(b));
+        assert_eq!(ka.len(), kb.len());
+        let mut m = 0.0f64;
+        for (&i, &j) in ka.iter().zip(&kb) {
+            assert_eq!(a.id[i], b.id[j]);
+            for c in 0..d {
+                m = m.max((a.position[i * d + c] - b.position[j * d + c]).abs());
+            }
+        }
+        m
+    };
+    let (d_on, d_far) = (diff(&on, &off), diff(&far, &off));
+    assert!(
+        d_on > 1e-4 * 0.025,
+        "shifting moved the particles by {d_on}"
+    );
+    assert!(d_far < 1e-3 * d_on, "{d_far} against {d_on}");
+    assert_eq!(diff(&near, &on), 0.0);
 }
