@@ -47,9 +47,11 @@ const HEADROOM: i32 = 4;
 /// the rows and the ghosts; `refresh(v)` fills the ghost part `v[nrows..]` of a vector from
 /// its owners before every matrix-vector product. Dot products are reproducible sums
 /// (`fixed`, `n_bound` at least the global number of rows): the iterates are bit-identical
-/// on any number of ranks and threads. Each dot product is fused into the loop that makes
-/// its terms, at a scale predicted from the previous iteration's bound; when the global
-/// bound shows the prediction unfit, the sum is redone in a second pass at the right scale.
+/// on any number of ranks and threads. Each dot product is summed in the same parallel loop
+/// that makes its terms, chunk by chunk, in a pass over the chunk after its terms are made
+/// (contiguous and in L1, so that it vectorises; `fixed::dot_chunk`), at a scale predicted
+/// from the previous iteration's bound; when the global bound shows the prediction unfit,
+/// the sum is redone in a second pass over all rows at the right scale.
 /// With `reproducible` false, dot products are f64 sums of chunk partials in chunk order
 /// instead (bit-identical for a given number of ranks, not across rank counts), which saves
 /// the fixed-point conversions and two reductions per iteration.
