@@ -79,7 +79,7 @@ def main():
         dw = wall_distance(x, case, dp)
         for layer_no in range(first, last + 1):
             for j, (lo_, hi_) in enumerate(BANDS):
-                sel = (b == layer_no - 1) & (dw >= lo_) & (dw < hi_)
+                sel = (b == layer_no - 1) & (dw >= lo_) & ((dw < hi_) | (hi_ == np.inf))
                 s[layer_no, j] += p[sel].sum()
                 c[layer_no, j] += sel.sum()
     names = [f"{lo_:g}-{hi_:g} d_p" if np.isfinite(hi_) else f">= {lo_:g} d_p" for lo_, hi_ in BANDS]
@@ -111,7 +111,7 @@ def main():
         n0 = np.median(n[inner])
         print(f"t = {t:.3f} s: fluid number density / n0 over the middle of the column (n0 = {n0:.4f}, interior median)")
         for (lo_, hi_), name in zip(BANDS, names):
-            sel = mid & (dw >= lo_) & (dw < hi_)
+            sel = mid & (dw >= lo_) & ((dw < hi_) | (hi_ == np.inf))
             if sel.any():
                 r = n[sel] / n0
                 print(f"  {name:>10}: mean {r.mean():.4f}, min {r.min():.4f}, max {r.max():.4f} ({sel.sum()} particles)")
