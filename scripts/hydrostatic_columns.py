@@ -39,11 +39,11 @@ def wall_distance(x, case, dp):
 
 def number_density(pos, rows, re):
     n = np.zeros(len(rows))
-    for a in range(0, len(rows), 256):
-        q = pos[rows[a : a + 256]]
+    for a in range(0, len(rows), 64):
+        q = pos[rows[a : a + 64]]
         r = np.linalg.norm(q[:, None, :] - pos[None, :, :], axis=2)
         w = np.where((r < re) & (r > 1e-12), re / np.maximum(r, 1e-300) - 1.0, 0.0)
-        n[a : a + 256] = w.sum(axis=1)
+        n[a : a + 64] = w.sum(axis=1)
     return n
 
 
