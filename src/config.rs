@@ -80,7 +80,7 @@ fn default_support() -> f64 {
     2.1
 }
 
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Physics {
     /// Gravity vector [m/s^2]; defaults to zero.
@@ -91,6 +91,24 @@ pub struct Physics {
     /// cases/bubble_2d.toml blows up (docs/method.md).
     #[serde(default)]
     pub density_smoothing: bool,
+    /// Pair viscosity between fluid particles of different fluids: "harmonic" (default)
+    /// or "arithmetic" mean of the dynamic viscosities (src/viscosity.rs).
+    #[serde(default = "default_viscosity_mean")]
+    pub viscosity_mean: String,
+}
+
+fn default_viscosity_mean() -> String {
+    "harmonic".into()
+}
+
+impl Default for Physics {
+    fn default() -> Physics {
+        Physics {
+            gravity: Vec::new(),
+            density_smoothing: false,
+            viscosity_mean: default_viscosity_mean(),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -1202,6 +1220,7 @@ impl Case {
         crate::pressure::GradientScheme::from_name(&p.gradient)?;
         crate::pressure::SourceScheme::from_name(&p.source)?;
         crate::pressure::LaplacianScheme::from_name(&p.laplacian)?;
+        crate::viscosity::ViscosityMean::from_name(&self.physics.viscosity_mean)?;
         let c = &self.collision;
         if !(c.distance > 0.0 && c.distance < 1.0) {
             return Err(inv(

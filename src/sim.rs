@@ -31,7 +31,7 @@ use crate::shifting::Shifting;
 use crate::surface_tension::{PotentialTension, TensionInputs};
 use crate::timers::{Phase, Timers, PHASES};
 use crate::timestep::DtLimits;
-use crate::viscosity::ViscosityModel;
+use crate::viscosity::{ViscosityMean, ViscosityModel};
 use crate::walls::WallFriction;
 use crate::Vector;
 
@@ -123,6 +123,23 @@ impl CaseReport {
                 pr.source, pr.gamma
             ),
             None => println!("PPE source: {}, gamma = {} at every step", pr.source, pr.gamma),
+        }
+        let mus: Vec<f64> = case
+            .fluids
+            .iter()
+            .filter(|f| !f.is_void())
+            .map(|f| f.density * f.viscosity)
+            .collect();
+        if let (Ok(mean), true) = (
+            ViscosityMean::from_name(&case.physics.viscosity_mean),
+            mus.iter().any(|&m| m != mus[0]),
+        ) {
+            println!(
+                "viscosity between fluids: {} mean of the dynamic viscosities; the viscous \
+                 limit takes nu = {:.4e} m^2/s (half a neighbourhood across the stiffest pair)",
+                mean.name(),
+                crate::timestep::viscous_nu(case, mean)
+            );
         }
         if !case.walls.faces.is_empty() {
             println!(
@@ -369,6 +386,8 @@ pub struct Simulation<const D: usize> {
     source: SourceScheme,
     /// The PPE's Laplacian and its constant C [1/m^2].
     laplacian: LaplacianScheme,
+    /// Pair viscosity between fluids (`physics.viscosity_mean`).
+    viscosity_mean: ViscosityMean,
     c_ppe: f64,
     precond: Preconditioner,
     collision: Option<Collision>,
@@ -461,12 +480,8 @@ impl<const D: usize> Simulation<D> {
         for k in 0..D {
             g[k] = gv[k];
         }
-        let nu_max = case
-            .fluids
-            .iter()
-            .filter(|f| !f.is_void())
-            .map(|f| f.viscosity)
-            .fold(0.0, f64::max);
+        let viscosity_mean = ViscosityMean::from_name(&case.physics.viscosity_mean)?;
+        let nu_max = crate::timestep::viscous_nu(&case, viscosity_mean);
         let phases = Phases::from_case(&case);
         let csf = if case.surface_tension.model == "csf" {
             // Phases: each liquid, and all gases together.
@@ -608,6 +623,7 @@ impl<const D: usize> Simulation<D> {
             grad,
             source,
             laplacian,
+            viscosity_mean,
             c_ppe,
             precond,
             collision,
@@ -1058,7 +1074,7 @@ impl<const D: usize> Simulation<D> {
             let tension = self.tension.as_ref();
             let friction = &self.friction;
             let (band, sigma) = (&self.band, &self.sigma);
-            let visc = ViscosityModel::Laplacian;
+            let visc = ViscosityModel::Laplacian(self.viscosity_mean);
             self.scratch[..n_owned]
                 .par_iter_mut()
                 .enumerate()

@@ -2,6 +2,7 @@
 //! capillary limits, capped by dt_max.
 
 use crate::config::Case;
+use crate::viscosity::ViscosityMean;
 
 #[derive(Debug, Clone, Copy)]
 pub struct DtLimits {
@@ -48,6 +49,28 @@ pub fn capillary_time(case: &Case) -> f64 {
     t
 }
 
+/// The kinematic viscosity of the viscous time-step limit: the largest over the fluids of
+/// their own nu, and of what a particle of fluid a meets with half of its neighbourhood in
+/// fluid b (a particle at a flat interface has less than half), (nu_a + mu_ab / rho_a) / 2
+/// with mu_ab the pair's mean of the dynamic viscosities (`physics.viscosity_mean`). Under the
+/// arithmetic mean the light fluid's particles at an interface feel most of the heavy one's
+/// dynamic viscosity over their own density: in the Hysing bubble (mu 10 / 1, rho 1000 /
+/// 100) mu_ab / rho_bubble = 0.055 m^2/s against its nu = 0.01. Under the harmonic mean
+/// mu_ab < 2 min(mu_a, mu_b), so the figure is below 1.5 nu_a.
+pub fn viscous_nu(case: &Case, mean: ViscosityMean) -> f64 {
+    let f: Vec<_> = case.fluids.iter().filter(|f| !f.is_void()).collect();
+    let mut nu = 0.0f64;
+    for a in &f {
+        nu = nu.max(a.viscosity);
+        let mu_a = a.density * a.viscosity;
+        for b in &f {
+            let mu_ab = mean.of(mu_a, b.density * b.viscosity);
+            nu = nu.max(0.5 * (a.viscosity + mu_ab / a.density));
+        }
+    }
+    nu
+}
+
 impl DtLimits {
     pub fn new(case: &Case, u_max: f64, nu_max: f64, g_norm: f64) -> DtLimits {
         let dp = case.particles.spacing;
@@ -91,6 +114,32 @@ impl DtLimits {
             "capillary"
         } else {
             "body force"
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_viscous_limit_takes_the_pair_viscosity_of_half_a_neighbourhood() {
+        let case = Case::from_str_with(include_str!("../cases/hysing_2d.toml"), &[])
+            .expect("the Hysing case parses");
+        // mu 10 / 1, rho 1000 / 100, nu 0.01 for both: the bubble's particles set the figure.
+        let a = viscous_nu(&case, ViscosityMean::Arithmetic);
+        assert!((a - 0.5 * (0.01 + 5.5 / 100.0)).abs() < 1e-15, "{a}");
+        let h = viscous_nu(&case, ViscosityMean::Harmonic);
+        assert!(
+            (h - 0.5 * (0.01 + 20.0 / 11.0 / 100.0)).abs() < 1e-15,
+            "{h}"
+        );
+        assert!(h < 1.5 * 0.01);
+        // One fluid: its own nu, under either mean.
+        let one = Case::from_str_with(include_str!("../cases/dam_break_2d.toml"), &[])
+            .expect("the dam break parses");
+        for mean in [ViscosityMean::Harmonic, ViscosityMean::Arithmetic] {
+            assert_eq!(viscous_nu(&one, mean), one.fluids[0].viscosity);
         }
     }
 }

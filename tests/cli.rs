@@ -46,6 +46,10 @@ fn impossible_values_name_the_key() {
             "`pressure.gamma_dt` must be a time step > 0",
         ),
         ("shifting.dt=-1e-3", "`shifting.dt` must be a time step > 0"),
+        (
+            "physics.viscosity_mean=\"geometric\"",
+            "unknown viscosity mean \"geometric\"",
+        ),
     ];
     for (set, want) in cases {
         let e = Case::from_str_with(&base_case(), &[set.to_string()])
@@ -205,6 +209,51 @@ fn walls_pull_only_without_a_free_surface_or_with_suction() {
         filled.contains("deficit pulls") && filled.contains("particles fill"),
         "{filled}"
     );
+}
+
+/// `check` names the pair mean of the viscosities where the fluids' dynamic viscosities
+/// differ, with the viscosity the viscous limit takes, and the limit follows the mean.
+#[test]
+fn check_prints_the_viscosity_mean_and_its_viscous_limit() {
+    let run = |case: &str, sets: &[&str]| {
+        let path = root().join("cases").join(case);
+        let mut args = vec!["check", path.to_str().unwrap_or_default()];
+        for s in sets {
+            args.extend(["--set", s]);
+        }
+        let (ok, out) = mpsflow(&args);
+        assert!(ok, "{out}");
+        let pick = |start: &str| {
+            out.lines()
+                .find(|l| l.trim_start().starts_with(start))
+                .unwrap_or_default()
+                .to_string()
+        };
+        (pick("viscosity between fluids"), pick("viscous "))
+    };
+    let (arith, limit_a) = run("hysing_2d.toml", &[]);
+    assert!(
+        arith.contains("arithmetic mean") && arith.contains("3.2500e-2"),
+        "{arith}"
+    );
+    let (harm, limit_h) = run("hysing_2d.toml", &["physics.viscosity_mean=\"harmonic\""]);
+    assert!(
+        harm.contains("harmonic mean") && harm.contains("1.4091e-2"),
+        "{harm}"
+    );
+    // viscous d_p^2 / nu: 0.35 * 0.025^2 / 0.0325 and / 0.014091.
+    let secs = |l: &str| -> f64 {
+        l.split_whitespace()
+            .nth(1)
+            .unwrap_or_default()
+            .parse()
+            .unwrap_or(0.0)
+    };
+    // (printed to four digits)
+    assert!((secs(&limit_a) / 6.7308e-3 - 1.0).abs() < 1e-3, "{limit_a}");
+    assert!((secs(&limit_h) / 1.5525e-2 - 1.0).abs() < 1e-3, "{limit_h}");
+    let (one, _) = run("dam_break_2d.toml", &[]);
+    assert!(one.is_empty(), "one fluid: {one}");
 }
 
 #[test]
