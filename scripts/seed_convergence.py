@@ -1,6 +1,8 @@
 """Runs of one seed case at several spacings side by side (docs/validation.md): per time, the
-water/oil area ratio A/A0, the bubble centroid's height, the water's top, the bubble's
+water/oil area ratio A/A0, the bubble centroid's height, the water's and the oil's tops, the bubble's
 width D_x and its aspect ratio D_x / D_z, from each run's stats.csv.
+
+A quantity that none of the runs has (no water in the oil cases) is left out.
 
 usage: python3 scripts/seed_convergence.py RUN [RUN ...] [--times 0.05,0.1,0.15]
 """
@@ -18,6 +20,7 @@ if "--times" in args:
 cols = [("area_ratio_water_oil", "A/A0", 1.0, "{:.3f}"),
         ("bubble_centroid_z", "centroid z [mm]", 1e3, "{:.1f}"),
         ("max_height_water", "water top [mm]", 1e3, "{:.1f}"),
+        ("max_height_oil", "oil top [mm]", 1e3, "{:.1f}"),
         ("bubble_width", "D_x [mm]", 1e3, "{:.1f}"),
         ("bubble_width/bubble_height", "D_x / D_z", 1.0, "{:.2f}")]
 runs = []
@@ -39,4 +42,5 @@ for t in times:
             if ok:
                 v = float(r[keys[0]]) / (float(r[keys[1]]) if len(keys) > 1 else 1.0)
             cells.append(fmt.format(v * scale) if ok else "-")
-        print(f"| {t:g} | {name} | " + " | ".join(cells) + " |")
+        if any(c != "-" for c in cells):
+            print(f"| {t:g} | {name} | " + " | ".join(cells) + " |")

@@ -231,17 +231,17 @@ fn check_prints_the_viscosity_mean_and_its_viscous_limit() {
         };
         (pick("viscosity between fluids"), pick("viscous "))
     };
-    let (arith, limit_a) = run("hysing_2d.toml", &[]);
-    assert!(
-        arith.contains("arithmetic mean") && arith.contains("3.2500e-2"),
-        "{arith}"
-    );
-    let (harm, limit_h) = run("hysing_2d.toml", &["physics.viscosity_mean=\"harmonic\""]);
+    let (harm, limit_h) = run("hysing_2d.toml", &[]);
     assert!(
         harm.contains("harmonic mean") && harm.contains("1.4091e-2"),
         "{harm}"
     );
-    // viscous d_p^2 / nu: 0.35 * 0.025^2 / 0.0325 and / 0.014091.
+    let (arith, limit_a) = run("hysing_2d.toml", &["physics.viscosity_mean=\"arithmetic\""]);
+    assert!(
+        arith.contains("arithmetic mean") && arith.contains("3.2500e-2"),
+        "{arith}"
+    );
+    // viscous d_p^2 / nu: the case's 0.25 * 0.025^2 / 0.014091 and / 0.0325.
     let secs = |l: &str| -> f64 {
         l.split_whitespace()
             .nth(1)
@@ -250,8 +250,8 @@ fn check_prints_the_viscosity_mean_and_its_viscous_limit() {
             .unwrap_or(0.0)
     };
     // (printed to four digits)
-    assert!((secs(&limit_a) / 6.7308e-3 - 1.0).abs() < 1e-3, "{limit_a}");
-    assert!((secs(&limit_h) / 1.5525e-2 - 1.0).abs() < 1e-3, "{limit_h}");
+    assert!((secs(&limit_h) / 1.1089e-2 - 1.0).abs() < 1e-3, "{limit_h}");
+    assert!((secs(&limit_a) / 4.8077e-3 - 1.0).abs() < 1e-3, "{limit_a}");
     let (one, _) = run("dam_break_2d.toml", &[]);
     assert!(one.is_empty(), "one fluid: {one}");
 }
