@@ -287,6 +287,24 @@ pub struct Walls {
     /// pulled away from it. Without a free surface walls pull either way.
     #[serde(default)]
     pub suction: bool,
+    /// How a wall particle is judged free-surface (Dirichlet), and what that means for the
+    /// fluid's pressure gradient (docs/case-format.md).
+    #[serde(default)]
+    pub surface: WallSurface,
+}
+
+/// The free-surface judgement of wall particles (`walls.surface`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallSurface {
+    /// Seed eq. 11 on all of a wall particle's neighbours, as for fluid particles.
+    #[default]
+    Count,
+    /// A wall particle is free-surface when its fluid neighbours are fewer than beta times
+    /// the part of N0 that its wall and dummy neighbours leave; such a wall (in the void
+    /// above the liquid, or level with its surface) and its dummies are left out of the
+    /// fluid's pressure gradient and correction matrix.
+    FluidSide,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use crate::checkpoint::Checkpoint;
 use crate::collision::Collision;
 use crate::comm::{Comm, Reduce};
-use crate::config::{axis_names, Case, Face};
+use crate::config::{axis_names, Case, Face, WallSurface};
 use crate::csf::{surface_energies, Csf};
 use crate::decomp::{Slabs, DUMMY_LOAD};
 use crate::error::SimError;
@@ -1204,6 +1204,8 @@ impl<const D: usize> Simulation<D> {
             let judge = self.free_surface;
             let beta_n0 = self.case.pressure.surface_beta * self.consts.count0 as f64;
             let beta_nd = self.case.pressure.surface_density * self.consts.n0;
+            let fluid_side = self.case.walls.surface == WallSurface::FluidSide;
+            let (beta, count0) = (self.case.pressure.surface_beta, self.consts.count0 as f64);
             self.nd[..n_owned]
                 .par_iter_mut()
                 .zip(self.count[..n_owned].par_iter_mut())
@@ -1217,9 +1219,11 @@ impl<const D: usize> Simulation<D> {
                     let mut cc = 0u32;
                     let mut d = 0.0;
                     let mut near_gas = false;
+                    let mut solid = 0u32;
                     list.for_each_within(i, pos, re, |j, rij, r2, w| {
                         nn += w;
                         cc += 1;
+                        solid += u32::from(kind[j] != Kind::Fluid);
                         d += (vel[j] - ui).dot(&rij) * w / r2;
                         if any_gas && kind[j] == Kind::Fluid {
                             near_gas |= gas[fluid[j] as usize];
@@ -1233,7 +1237,12 @@ impl<const D: usize> Simulation<D> {
                         && kind[i] != Kind::Dummy
                         && !is_gas
                         && !near_gas
-                        && ((cc as f64) < beta_n0 || nn < beta_nd);
+                        && if fluid_side && kind[i] == Kind::Wall {
+                            // The fluid side of the neighbourhood against its share of N0.
+                            ((cc - solid) as f64) < beta * (count0 - solid as f64)
+                        } else {
+                            (cc as f64) < beta_n0 || nn < beta_nd
+                        };
                 });
         });
         timers.time(Phase::Halo, || {
@@ -1361,6 +1370,7 @@ impl<const D: usize> Simulation<D> {
                 scheme: self.grad,
                 correction: self.case.pressure.gradient_correction,
                 surface_correction: self.case.surface_correction(),
+                skip_surface_walls: self.case.walls.surface == WallSurface::FluidSide,
                 n0: self.consts.n0,
                 re,
             };

@@ -47,6 +47,10 @@ fn impossible_values_name_the_key() {
         ),
         ("shifting.dt=-1e-3", "`shifting.dt` must be a time step > 0"),
         (
+            "walls.surface=\"wet\"",
+            "unknown variant `wet`, expected `count` or `fluid_side`",
+        ),
+        (
             "physics.viscosity_mean=\"geometric\"",
             "unknown viscosity mean \"geometric\"",
         ),

@@ -48,6 +48,9 @@ pub struct PressureGradient {
     pub correction: bool,
     /// The correction also on free-surface particles (not on their neighbours).
     pub surface_correction: bool,
+    /// Leave the wall particles judged free-surface out of a fluid particle's gradient
+    /// (`walls.surface = "fluid_side"`).
+    pub skip_surface_walls: bool,
     pub n0: f64,
     pub re: f64,
 }
@@ -97,7 +100,11 @@ impl PressureGradient {
     /// normal, which the bound admits; a sparser one, such as a splash's, keeps d I). The
     /// particles next to the surface keep d I: correcting them too made the top rows of a
     /// tank at rest churn (docs/validation.md). The stabilising p_i - phat_i part always
-    /// keeps d I.
+    /// keeps d I. With `skip_surface_walls` the wall particles judged free-surface are
+    /// left out of the sums and of the correction matrix: they stand in the void above the
+    /// liquid or level with its surface, and their p = 0 is no pressure of the liquid. Their
+    /// dummies stay (leaving them out too made the walled 3D tank's top layer churn at
+    /// 0.10-0.19 m/s, against 0.05-0.12 with them, one run each: docs/validation.md).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn velocity_change<const D: usize>(
@@ -122,6 +129,9 @@ impl PressureGradient {
         // bit for bit.
         let beta_ii = 2.0 / (rho[i] + rho[i]);
         list.for_each_within(i, pos, re, |j, rij, r2, w| {
+            if self.skip_surface_walls && kind[j] == Kind::Wall && surface[j] {
+                return;
+            }
             let beta = super::beta(rho[i], rho[j], false, kind[j] == Kind::Wall);
             let f = beta * w / r2;
             a += rij * (f * (pres[j] - pres[i]));
@@ -178,6 +188,7 @@ mod tests {
             scheme: GradientScheme::Pmin,
             correction: true,
             surface_correction,
+            skip_surface_walls: false,
             n0: LatticeConstants::compute::<2>(Lattice::Hex, dp, re).n0,
             re,
         };
