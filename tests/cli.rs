@@ -183,20 +183,26 @@ fn check_prints_counts_and_limits() {
     }
 }
 
+/// The output of `mpsflow check` on a case of cases/ with `--set`s; panics if it fails.
+fn check_output(case: &str, sets: &[&str]) -> String {
+    let path = root().join("cases").join(case);
+    let mut args = vec!["check", path.to_str().unwrap_or_default()];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    let (ok, out) = mpsflow(&args);
+    assert!(ok, "{out}");
+    out
+}
+
 /// Walls keep the compression part of their number-density term only where the free
 /// surface is judged (void within the domain), unless `walls.suction` is set; in a closed
 /// domain that particles fill (no judgement) they pull, as seed eq. 9 has it.
 #[test]
 fn walls_pull_only_without_a_free_surface_or_with_suction() {
     let line = |case: &str, sets: &[&str]| {
-        let path = root().join("cases").join(case);
-        let mut args = vec!["check", path.to_str().unwrap_or_default()];
-        for s in sets {
-            args.extend(["--set", s]);
-        }
-        let (ok, out) = mpsflow(&args);
-        assert!(ok, "{out}");
-        out.lines()
+        check_output(case, sets)
+            .lines()
             .find(|l| l.starts_with("walls:"))
             .unwrap_or_default()
             .to_string()
@@ -220,13 +226,7 @@ fn walls_pull_only_without_a_free_surface_or_with_suction() {
 #[test]
 fn check_prints_the_viscosity_mean_and_its_viscous_limit() {
     let run = |case: &str, sets: &[&str]| {
-        let path = root().join("cases").join(case);
-        let mut args = vec!["check", path.to_str().unwrap_or_default()];
-        for s in sets {
-            args.extend(["--set", s]);
-        }
-        let (ok, out) = mpsflow(&args);
-        assert!(ok, "{out}");
+        let out = check_output(case, sets);
         let pick = |start: &str| {
             out.lines()
                 .find(|l| l.trim_start().starts_with(start))
