@@ -302,8 +302,8 @@ pub enum WallSurface {
     Count,
     /// A wall particle is free-surface when its fluid neighbours are fewer than beta times
     /// the part of N0 that its wall and dummy neighbours leave; such a wall (in the void
-    /// above the liquid, or level with its surface) and its dummies are left out of the
-    /// fluid's pressure gradient and correction matrix.
+    /// above the liquid, or level with its surface) is left out of the fluid's pressure
+    /// gradient and correction matrix (its dummies are not).
     FluidSide,
 }
 
