@@ -103,8 +103,9 @@ impl PressureGradient {
     /// keeps d I. With `skip_surface_walls` the wall particles judged free-surface are
     /// left out of the sums and of the correction matrix: they stand in the void above the
     /// liquid or level with its surface, and their p = 0 is no pressure of the liquid. Their
-    /// dummies stay (leaving them out too made the walled 3D tank's top layer churn at
-    /// 0.10-0.19 m/s, against 0.05-0.12 with them, one run each: docs/validation.md).
+    /// dummies stay (leaving them out too, an experiment in code not kept, made the walled 3D
+    /// tank's top layer churn at 0.10-0.20 m/s, against 0.05-0.12 with them:
+    /// docs/validation.md).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn velocity_change<const D: usize>(
