@@ -298,12 +298,12 @@ pub struct Walls {
 #[serde(rename_all = "snake_case")]
 pub enum WallSurface {
     /// Seed eq. 11 on all of a wall particle's neighbours, as for fluid particles.
-    #[default]
     Count,
     /// A wall particle is free-surface when its fluid neighbours are fewer than beta times
     /// the part of N0 that its wall and dummy neighbours leave; such a wall (in the void
     /// above the liquid, or level with its surface) is left out of the fluid's pressure
-    /// gradient and correction matrix (its dummies are not).
+    /// gradient and correction matrix (its dummies are not). The default.
+    #[default]
     FluidSide,
 }
 

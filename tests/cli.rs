@@ -427,9 +427,14 @@ fn blow_up_is_stopped_with_a_diagnosis_and_a_final_snapshot() {
         "dam_break_2d.toml",
         "blow_up",
         // Without the collision model's overlap push, which keeps this run stable to 0.2 s.
+        // With the former wall judgement, under which this run's step collapses (with the
+        // default "fluid_side" it goes unstable too, but a particle leaves through the open
+        // top first, the error that `particle_leaving_through_an_open_face_is_an_error_naming_it`
+        // covers).
         &[
             "pressure.gradient=\"consistent\"",
             "collision.overlap=0",
+            "walls.surface=\"count\"",
             "time.end=0.2",
         ],
     );

@@ -94,11 +94,29 @@ const HCP_LAYER: f64 = 0.816_496_580_927_726; // sqrt(2/3)
 /// gradient correction on the free-surface row (`pressure.surface_correction`, on in 2D):
 /// without it the top row, supported by half the gradient below it, sinks 0.21 d_p onto the
 /// second and offsets the profile by about +7 Pa (+8.5% at the third row).
+///
+/// And the tank settles: after the start-up transient (from t = 0.5 s) no fluid particle moves
+/// faster than 5 mm/s (0.001-0.002 m/s measured with the default `walls.surface =
+/// "fluid_side"`; with `"count"` the wall particles level with the surface were not
+/// Dirichlet and the tank kept moving at 0.007-0.020 m/s).
 #[test]
-fn hydrostatic_2d_pressure_within_3_percent() {
-    let errs = hydrostatic_errors("hydrostatic_2d.toml", "hydrostatic_2d", HEX_ROW * 0.005);
+fn hydrostatic_2d_pressure_within_3_percent_and_settles() {
+    let name = "hydrostatic_2d";
+    let errs = hydrostatic_errors("hydrostatic_2d.toml", name, HEX_ROW * 0.005);
     let worst = errs.iter().map(|e| e.1.abs()).fold(0.0, f64::max);
     assert!(worst < 0.03, "worst error {:.2}% (limit 3%)", 100.0 * worst);
+    let stats = read_stats(&out_dir_keep(name));
+    let settled = stats["time"]
+        .iter()
+        .zip(&stats["max_speed"])
+        .filter(|(t, _)| **t >= 0.5)
+        .map(|(_, v)| *v)
+        .fold(0.0, f64::max);
+    eprintln!("{name}: max speed from t = 0.5 s {settled:.4} m/s");
+    assert!(
+        settled < 0.005,
+        "max speed from t = 0.5 s {settled:.4} m/s (limit 0.005)"
+    );
 }
 
 /// A smaller time step must not set the tank moving. With gamma at every step (seed eq. 9
