@@ -52,9 +52,12 @@ def case_values(out):
     dp = float(re.search(r"^spacing = ([0-9.eE+-]+)", text, re.M).group(1))
     support = float(re.search(r"^support = ([0-9.eE+-]+)", text, re.M).group(1))
     sig = [float(x) for x in re.findall(r"^surface_tension = ([0-9.eE+-]+)", text, re.M)]
+    lattice = re.search(r'^lattice = "(\w+)"', text, re.M).group(1)
     per = re.search(r"^periodic = \[([^]]*)\]", dom, re.M)
     periodic = [v.strip() == "true" for v in per.group(1).split(",")] if per else [False] * len(lo)
-    return dp, support * dp, sig, np.array(hi) - np.array(lo), np.array(periodic)
+    # Volume per particle over d_p^d of each lattice.
+    fill = {"square": 1.0, "hex": np.sqrt(3) / 2, "cubic": 1.0, "hcp": 1 / np.sqrt(2)}[lattice]
+    return dp, support * dp, sig, np.array(hi) - np.array(lo), np.array(periodic), fill
 
 
 def main():
@@ -67,13 +70,14 @@ def main():
     args = ap.parse_args()
     out, t0, liquid = args.out, args.t0, args.liquid
     n_b, n_1, k = model_constants(out)
-    dp, re_, sig, size, periodic = case_values(out)
+    dp, re_, sig, size, periodic, fill = case_values(out)
     box = np.where(periodic, size, 1.0)
 
     def image(v):
         """Minimum image of difference vectors along the periodic axes."""
         return v - periodic * box * np.round(v / box)
 
+    # The droplet's tension against the other fluid (the cases give it to the liquid only).
     sigma = max(sig)
     rows = []
     for f in sorted(glob.glob(os.path.join(out, "snapshots", "snap_*.h5"))):
@@ -88,7 +92,7 @@ def main():
         d = x.shape[1]
         liq = np.where((kind == 0) & (fl == liquid))[0]
         xl = x[liq]
-        vol = dp ** d * (np.sqrt(3) / 2 if d == 2 else 1 / np.sqrt(2))
+        vol = fill * dp ** d
         if args.flat:
             c = xl.mean(axis=0)
             thick = len(liq) * vol / np.prod(size[:-1])
