@@ -20,7 +20,7 @@ the normal is the vertical axis, and dP_sim is the liquid's median pressure with
 of its thickness of its mid-plane minus that of the other fluids more than 3 d_p beyond it.
 
 Usage: scripts/.venv/bin/python scripts/potential_force.py OUT [--t0 T] [--t1 T]
-       [--liquid INDEX] [--flat]
+       [--liquid INDEX] [--flat] [--profile]
 """
 import argparse
 import glob
@@ -67,6 +67,9 @@ def main():
     ap.add_argument("--t1", type=float, default=float("inf"), help="last snapshot time [s]")
     ap.add_argument("--liquid", type=int, default=1, help="index of the liquid in the case")
     ap.add_argument("--flat", action="store_true", help="a flat layer, not a droplet")
+    ap.add_argument("--profile", action="store_true",
+                    help="also print the droplet's mean pressure by distance from its centre "
+                         "(bins of d_p / 2), relative to the other fluids beyond 1.3 R")
     args = ap.parse_args()
     out, t0, liquid = args.out, args.t0, args.liquid
     n_b, n_1, k = model_constants(out)
@@ -80,6 +83,8 @@ def main():
     # The droplet's tension against the other fluid (the cases give it to the liquid only).
     sigma = max(sig)
     rows = []
+    nbin = 40
+    psum, pcnt = np.zeros(nbin), np.zeros(nbin)
     for f in sorted(glob.glob(os.path.join(out, "snapshots", "snap_*.h5"))):
         h = h5py.File(f, "r")
         t = float(h.attrs["time"])
@@ -146,6 +151,10 @@ def main():
             inner = (kind == 0) & (fl == liquid) & (dist < 0.5 * R)
             outer = (kind == 0) & (fl != liquid) & (dist > 1.3 * R)
         dp_sim = np.median(p[inner]) - np.median(p[outer])
+        if args.profile and not args.flat:
+            lb = np.minimum((dist[liq] / (0.5 * dp)).astype(int), nbin - 1)
+            np.add.at(psum, lb, p[liq] - np.median(p[outer]))
+            np.add.at(pcnt, lb, 1)
         rows.append((t, R, len(band), dp_force, kb, dp_sim))
     if not rows:
         sys.exit(f"potential_force.py: no snapshot of {out} in [{t0}, {args.t1}] s")
@@ -163,6 +172,10 @@ def main():
             v = a[:, col]
             print(f"  {name:9s} {v.mean():8.3f} Pa (std {v.std():.3f})  "
                   f"{100 * (v.mean() / dref - 1):+.1f}%")
+    if args.profile and not args.flat:
+        print("  liquid pressure by distance from the centre [d_p]: mean p - p_outside [Pa]")
+        print("   " + " ".join(f"{0.5 * b:.1f}-{0.5 * (b + 1):.1f}:{psum[b] / pcnt[b]:.2f}"
+                               for b in range(nbin) if pcnt[b] > 0))
     v = a[:, 4]
     print(f"  T_kb      {v.mean():8.5f} N/m (std {v.std():.5f})  {100 * (v.mean() / sigma - 1):+.1f}% of sigma")
 
