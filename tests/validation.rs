@@ -124,7 +124,7 @@ fn hydrostatic_2d_pressure_within_3_percent_and_settles() {
 /// row, whose neighbourhood the free surface truncates (n = 0.96 n0 on the lattice): at
 /// dt_max = 2.5e-4 s the tank reached 0.082 m/s within 1 s (`scripts/timestep`; 0.21 m/s
 /// within 0.25 s before `walls.suction = false`). The case's `gamma_dt` keeps that pressure
-/// independent of dt (0.007 m/s measured).
+/// independent of dt (0.004 m/s measured in the first 0.25 s, 0.001-0.002 after).
 #[test]
 fn hydrostatic_2d_stays_at_rest_at_a_quarter_of_the_time_step() {
     let out = out_dir("hydrostatic_2d_small_dt");
@@ -142,7 +142,7 @@ fn hydrostatic_2d_stays_at_rest_at_a_quarter_of_the_time_step() {
 /// The criterion in 3D, and no particle lost (in `hydrostatic_errors`): the case
 /// judges the wall particles by the fluid side of their neighbourhood (`walls.surface =
 /// "fluid_side"`) and corrects the top layer's gradient (`pressure.surface_correction`);
-/// +0.7% at the third layer (docs/validation.md). With the default judgement the walls level
+/// +0.7% at the third layer (docs/validation.md). With `walls.surface = "count"` the walls level
 /// with the surface held the top layer up and the third layer was 14.7% high (4.8% with the
 /// correction alone).
 #[test]
@@ -154,7 +154,7 @@ fn hydrostatic_3d_pressure_within_3_percent() {
 }
 
 /// At rest. Known gap: with the fluid-side judgement the walled tank's top layer moves at up
-/// to 0.12 m/s (0.05-0.12 per 0.25 s); with the default judgement it was 0.03-0.07 m/s, and
+/// to 0.12 m/s (0.05-0.12 per 0.25 s); with `walls.surface = "count"` it was 0.03-0.07 m/s, and
 /// with walls.suction = true 0.06-0.20 (the wall particles at the tank's vertical edges above
 /// the water line sat at down to -86 Pa and pulled the top layer's corner particles;
 /// docs/validation.md).
