@@ -780,7 +780,7 @@ fn the_run_reaches_time_end_without_a_sliver_of_a_step() {
 }
 
 #[test]
-fn the_two_level_preconditioner_solves_the_same_flow_in_fewer_iterations() {
+fn the_two_level_preconditioners_solve_the_same_flow_in_fewer_iterations() {
     // The Hysing bubble at h = 1/40 (density ratio 10), 30 steps, on one rank and on two.
     let sets = ["particles.spacing=0.025", "time.max_steps=30"];
     let run = |pc: &str, np: usize| {
@@ -795,21 +795,28 @@ fn the_two_level_preconditioner_solves_the_same_flow_in_fewer_iterations() {
         (mean, snapshots(&out).pop().unwrap())
     };
     let (it_j, snap_j) = run("jacobi", 1);
-    for np in [1, 2] {
-        let (it_t, snap_t) = run("two_level", np);
-        assert!(
-            3.0 * it_t < it_j,
-            "{np} rank(s): two-level {it_t} iterations a step against Jacobi {it_j}"
-        );
-        // Both solve to the tolerance: the particles end where they did with Jacobi.
-        assert_eq!(snap_j.id, snap_t.id);
-        let dp = 0.025;
-        let dx = snap_j
-            .position
-            .iter()
-            .zip(&snap_t.position)
-            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-        assert!(dx < 1e-6 * dp, "{np} rank(s): positions differ by {dx}");
+    // Fewest-iterations factor each must reach against Jacobi.
+    for (pc, factor) in [("two_level", 3.0), ("two_level_additive", 2.0)] {
+        for np in [1, 2] {
+            let (it_t, snap_t) = run(pc, np);
+            eprintln!("{pc} on {np} rank(s): {it_t:.1} iterations a step, Jacobi {it_j:.1}");
+            assert!(
+                factor * it_t < it_j,
+                "{pc} on {np} rank(s): {it_t} iterations a step against Jacobi {it_j}"
+            );
+            // Both solve to the tolerance: the particles end where they did with Jacobi.
+            assert_eq!(snap_j.id, snap_t.id);
+            let dp = 0.025;
+            let dx = snap_j
+                .position
+                .iter()
+                .zip(&snap_t.position)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert!(
+                dx < 1e-6 * dp,
+                "{pc} on {np} rank(s): positions differ by {dx}"
+            );
+        }
     }
 }
 

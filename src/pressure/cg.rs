@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::fixed::{self, Acc, Bound};
 use super::ppe::CsrMatrix;
-use super::precond::Preconditioner;
+use super::precond::{Coarse, Preconditioner};
 use super::SUM_CHUNK as CH;
 use crate::comm::Reduce;
 
@@ -69,6 +69,9 @@ pub fn solve<R: Reduce>(
     reproducible: bool,
     mut refresh: impl FnMut(&mut [f64]),
 ) -> CgStats {
+    if pre == Preconditioner::TwoLevelAdditive {
+        return solve_additive(a, b, x, tol, max_iter, comm, ws, refresh);
+    }
     if pre != Preconditioner::Jacobi {
         return solve_general(
             a,
@@ -261,6 +264,164 @@ pub fn solve<R: Reduce>(
             let (dc, rc) = (&inv_d[i0..i0 + pc.len()], &rs[i0..i0 + pc.len()]);
             for ((pk, di), ri) in pc.iter_mut().zip(dc).zip(rc) {
                 *pk = di * ri + beta * *pk;
+            }
+        });
+    }
+    st
+}
+
+/// CG with the additive two-level preconditioner z = D^-1 r + P A_c^-1 P^T r (`Coarse`),
+/// its loops fused as Jacobi's are: each iteration makes q = A p with p.q in one pass, the
+/// updates of x and r with |r|^2, r.D^-1 r and the restriction s = P^T r in a second, and
+/// p = z + beta p in a third; r.z = r.D^-1 r + s.A_c^-1 s. The preconditioner depends on
+/// the rank's rows, so the dot products are f64 sums of chunk partials in chunk order
+/// whatever `reproducible` says: bit-identical for a given number of ranks, on any number
+/// of threads.
+#[allow(clippy::too_many_arguments)]
+fn solve_additive<R: Reduce>(
+    a: &CsrMatrix,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iter: usize,
+    comm: &R,
+    ws: &mut CgWork,
+    mut refresh: impl FnMut(&mut [f64]),
+) -> CgStats {
+    let n = a.nrows();
+    let n_ext = x.len();
+    let mut st = CgStats::default();
+    ws.r.resize(n, 0.0);
+    ws.p.resize(n_ext, 0.0);
+    ws.q.resize(n, 0.0);
+    ws.inv_d.clear();
+    ws.inv_d.extend(a.diag.iter().map(|d| 1.0 / d));
+    let coarse = Coarse::new(a);
+    let m = coarse.len();
+    let CgWork { r, p, q, inv_d, .. } = ws;
+    let inv_d: &[f64] = inv_d;
+    // Chunk partials of K row sums and of P^T r, combined in chunk order.
+    let combine = |parts: Vec<([f64; 3], Vec<f64>)>| {
+        let mut f = [0.0; 3];
+        let mut s = nalgebra::DVector::<f64>::zeros(m);
+        for (pf, ps) in &parts {
+            for k in 0..3 {
+                f[k] += pf[k];
+            }
+            for (sg, v) in s.iter_mut().zip(ps) {
+                *sg += v;
+            }
+        }
+        (f, s)
+    };
+    // r = b - A x; |b|^2, |r|^2, r.D^-1 r and s = P^T r.
+    let xs: &[f64] = x;
+    let parts = r
+        .par_chunks_mut(CH)
+        .enumerate()
+        .map(|(c, rc)| {
+            let mut f = [0.0f64; 3];
+            let mut s = vec![0.0; m];
+            for (k, rk) in rc.iter_mut().enumerate() {
+                let i = c * CH + k;
+                let ri = b[i] - a.row_times(i, xs);
+                *rk = ri;
+                f[0] += b[i] * b[i];
+                f[1] += ri * ri;
+                f[2] += ri * ri * inv_d[i];
+                coarse.add_restricted(&mut s, i, ri);
+            }
+            (f, s)
+        })
+        .collect::<Vec<_>>();
+    let (f, s) = combine(parts);
+    let mut cz = s.clone();
+    coarse.solve(&mut cz);
+    let [bb, rr0, rz0] = comm.sum_n([f[0], f[1], f[2] + s.dot(&cz)]);
+    if bb == 0.0 {
+        x[..n].iter_mut().for_each(|v| *v = 0.0);
+        st.converged = true;
+        return st;
+    }
+    let bnorm = bb.sqrt();
+    st.residual = rr0.sqrt() / bnorm;
+    if st.residual < tol {
+        st.converged = true;
+        return st;
+    }
+    {
+        let (rs, cs) = (&*r, &cz);
+        p[..n]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, pi)| *pi = inv_d[i] * rs[i] + coarse.value(cs, i));
+    }
+    let mut rz = rz0;
+    let bytes = a.matvec_bytes() as f64;
+    for it in 1..=max_iter {
+        // q = A p, p.q
+        let t0 = Instant::now();
+        refresh(&mut p[..]);
+        st.refresh_seconds += t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        let ps: &[f64] = p;
+        let pq_parts = q
+            .par_chunks_mut(CH)
+            .enumerate()
+            .map(|(c, qc)| {
+                for (k, qk) in qc.iter_mut().enumerate() {
+                    *qk = a.row_times(c * CH + k, ps);
+                }
+                let pc = &ps[c * CH..c * CH + qc.len()];
+                pc.iter().zip(qc.iter()).map(|(x, y)| x * y).sum::<f64>()
+            })
+            .collect::<Vec<_>>();
+        st.matvec_seconds += t0.elapsed().as_secs_f64();
+        st.matvec_bytes += bytes;
+        let pq = comm.sum(pq_parts.iter().sum());
+        let alpha = rz / pq;
+        // x += alpha p, r -= alpha q; |r|^2, r.D^-1 r, s = P^T r.
+        let qs: &[f64] = q;
+        let parts = x[..n]
+            .par_chunks_mut(CH)
+            .zip(r.par_chunks_mut(CH))
+            .enumerate()
+            .map(|(c, (xc, rc))| {
+                let i0 = c * CH;
+                let mut f = [0.0f64; 3];
+                let mut s = vec![0.0; m];
+                for (k, (xk, rk)) in xc.iter_mut().zip(rc.iter_mut()).enumerate() {
+                    let i = i0 + k;
+                    *xk += alpha * ps[i];
+                    *rk -= alpha * qs[i];
+                    let r2 = *rk * *rk;
+                    f[0] += r2;
+                    f[1] += r2 * inv_d[i];
+                    coarse.add_restricted(&mut s, i, *rk);
+                }
+                (f, s)
+            })
+            .collect::<Vec<_>>();
+        let (f, s) = combine(parts);
+        cz.copy_from(&s);
+        coarse.solve(&mut cz);
+        let [rr, rz_new] = comm.sum_n([f[0], f[1] + s.dot(&cz)]);
+        st.iterations = it;
+        st.residual = rr.sqrt() / bnorm;
+        if st.residual < tol {
+            st.converged = true;
+            return st;
+        }
+        if !st.residual.is_finite() {
+            return st;
+        }
+        let beta = rz_new / rz;
+        rz = rz_new;
+        let (rs, cs) = (&*r, &cz);
+        p[..n].par_chunks_mut(CH).enumerate().for_each(|(c, pc)| {
+            for (k, pk) in pc.iter_mut().enumerate() {
+                let i = c * CH + k;
+                *pk = inv_d[i] * rs[i] + coarse.value(cs, i) + beta * *pk;
             }
         });
     }
@@ -544,7 +705,7 @@ mod tests {
     }
 
     #[test]
-    fn two_level_preconditioner_cuts_the_iterations_of_a_variable_density_system() {
+    fn two_level_preconditioners_cut_the_iterations_of_a_variable_density_system() {
         let comm = Comm::serial();
         for neumann in [false, true] {
             let a = bubble_matrix(120, neumann);
@@ -557,7 +718,11 @@ mod tests {
             }
             let mut its = Vec::new();
             let mut sols = Vec::new();
-            for pre in [Preconditioner::Jacobi, Preconditioner::TwoLevel] {
+            for pre in [
+                Preconditioner::Jacobi,
+                Preconditioner::TwoLevel,
+                Preconditioner::TwoLevelAdditive,
+            ] {
                 let mut x = vec![0.0; n];
                 let mut ws = CgWork::default();
                 let st = solve(
@@ -574,6 +739,13 @@ mod tests {
                     |_| {},
                 );
                 assert!(st.converged, "{pre:?}, neumann {neumann}: {st:?}");
+                // The residual reported is the true one.
+                let res = (0..n)
+                    .map(|i| (b[i] - a.row_times(i, &x)).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+                    / b.iter().map(|v| v * v).sum::<f64>().sqrt();
+                assert!(res < 2e-10, "{pre:?}: true residual {res:e}");
                 if neumann {
                     let mean = x.iter().sum::<f64>() / n as f64;
                     x.iter_mut().for_each(|v| *v -= mean);
@@ -581,19 +753,28 @@ mod tests {
                 its.push(st.iterations);
                 sols.push(x);
             }
+            eprintln!("neumann {neumann}: iterations {its:?}");
             let scale = sols[0].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let diff = sols[0]
-                .iter()
-                .zip(&sols[1])
-                .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
-            assert!(
-                diff < 1e-5 * scale,
-                "solutions differ by {diff} (scale {scale})"
-            );
+            for s in &sols[1..] {
+                let diff = sols[0]
+                    .iter()
+                    .zip(s)
+                    .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+                assert!(
+                    diff < 1e-5 * scale,
+                    "solutions differ by {diff} (scale {scale})"
+                );
+            }
             assert!(
                 its[1] * 5 < its[0],
                 "neumann {neumann}: two-level {} iterations against Jacobi {}",
                 its[1],
+                its[0]
+            );
+            assert!(
+                its[2] * 3 < its[0],
+                "neumann {neumann}: additive two-level {} iterations against Jacobi {}",
+                its[2],
                 its[0]
             );
         }

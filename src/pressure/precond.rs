@@ -9,7 +9,11 @@
 //! - `two_level`: damped Jacobi smoothing around an exact coarse solve on aggregates of
 //!   the rank's rows (`TwoLevel`): the coarse space removes the smooth error that Jacobi
 //!   leaves, so the iterations grow far less with the size of the system. Couplings to
-//!   other ranks are dropped in it, so results depend on the number of ranks.
+//!   other ranks are dropped in it, so results depend on the number of ranks;
+//! - `two_level_additive`: the same coarse solve added to Jacobi instead of wrapped in
+//!   smoothing, z = D^-1 r + P A_c^-1 P^T r: more iterations than `two_level`, but each
+//!   costs one matrix-vector product instead of three (`cg::solve` fuses its loops as it
+//!   does Jacobi's). Results depend on the number of ranks.
 
 use std::collections::VecDeque;
 
@@ -30,6 +34,8 @@ pub enum Preconditioner {
     Ssor,
     /// Jacobi smoothing around a coarse solve on aggregates.
     TwoLevel,
+    /// Jacobi plus the coarse solve on aggregates.
+    TwoLevelAdditive,
 }
 
 impl Preconditioner {
@@ -38,9 +44,10 @@ impl Preconditioner {
             "jacobi" => Ok(Preconditioner::Jacobi),
             "ssor" => Ok(Preconditioner::Ssor),
             "two_level" => Ok(Preconditioner::TwoLevel),
+            "two_level_additive" => Ok(Preconditioner::TwoLevelAdditive),
             other => Err(CaseError::Invalid {
                 key: "pressure.preconditioner".into(),
-                msg: format!("unknown preconditioner \"{other}\"; available: \"jacobi\", \"ssor\", \"two_level\""),
+                msg: format!("unknown preconditioner \"{other}\"; available: \"jacobi\", \"ssor\", \"two_level\", \"two_level_additive\""),
             }),
         }
     }
@@ -51,6 +58,10 @@ impl Preconditioner {
     pub fn setup(self, a: &CsrMatrix, n_ext: usize) -> Factors {
         match self {
             Preconditioner::Jacobi => Factors::default(),
+            Preconditioner::TwoLevelAdditive => Factors {
+                coarse: Some(Coarse::new(a)),
+                ..Default::default()
+            },
             Preconditioner::Ssor => Factors {
                 blocks: (0..a.nrows().div_ceil(SSOR_BLOCK))
                     .into_par_iter()
@@ -84,6 +95,17 @@ impl Preconditioner {
                     t.apply(a, r, z);
                 }
             }
+            Preconditioner::TwoLevelAdditive => {
+                if let Some(c) = f.coarse.as_ref() {
+                    let mut s = c.restrict(r);
+                    c.solve(&mut s);
+                    z.par_iter_mut()
+                        .zip(r.par_iter())
+                        .zip(a.diag.par_iter())
+                        .enumerate()
+                        .for_each(|(i, ((z, r), d))| *z = r / d + c.value(&s, i));
+                }
+            }
         }
     }
 }
@@ -93,6 +115,7 @@ impl Preconditioner {
 pub struct Factors {
     blocks: Vec<SsorBlock>,
     two_level: Option<TwoLevel>,
+    coarse: Option<Coarse>,
 }
 
 /// Most aggregates of the coarse level: its dense Cholesky factorisation costs
@@ -128,8 +151,20 @@ pub struct TwoLevel {
     c: DVector<f64>,
 }
 
-impl TwoLevel {
-    pub fn new(a: &CsrMatrix, n_ext: usize) -> TwoLevel {
+/// The coarse space of the two-level preconditioners: aggregates of one rank's rows and
+/// the Cholesky factorisation of A_c = P^T A P.
+#[derive(Debug, Clone)]
+pub struct Coarse {
+    /// Aggregate of each row; `u32::MAX`: none (left out of the coarse space).
+    agg: Vec<u32>,
+    /// Cholesky factorisation of A_c; None: no coarse space.
+    chol: Option<Cholesky<f64, Dyn>>,
+    /// Number of aggregates in the coarse space.
+    m: usize,
+}
+
+impl Coarse {
+    pub fn new(a: &CsrMatrix) -> Coarse {
         let n = a.nrows();
         let target = n.div_ceil(COARSE_MAX).max(AGGREGATE_MIN);
         let (agg, nc) = aggregate(a, target);
@@ -163,17 +198,72 @@ impl TwoLevel {
         }
         let ac = ac.view((0, 0), (m, m)).into_owned();
         // A_c is symmetric positive definite in exact arithmetic; should rounding make the
-        // factorisation fail, the coarse space is dropped (plain damped Jacobi remains).
+        // factorisation fail, the coarse space is dropped (plain Jacobi remains).
         let chol = ac.cholesky();
         if chol.is_none() {
             agg.iter_mut().for_each(|g| *g = u32::MAX);
+            m = 0;
         }
+        Coarse { agg, chol, m }
+    }
+
+    /// Number of aggregates (coarse unknowns).
+    pub fn len(&self) -> usize {
+        self.m
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.m == 0
+    }
+
+    /// Aggregate of row i, if it has one.
+    #[inline(always)]
+    pub fn aggregate_of(&self, i: usize) -> Option<usize> {
+        let g = self.agg[i];
+        (g != u32::MAX).then_some(g as usize)
+    }
+
+    /// Adds row i's value v to its aggregate's entry of `s` (P^T applied row by row).
+    #[inline(always)]
+    pub fn add_restricted(&self, s: &mut [f64], i: usize, v: f64) {
+        if let Some(g) = self.aggregate_of(i) {
+            s[g] += v;
+        }
+    }
+
+    /// P^T r, summed in row order.
+    pub fn restrict(&self, r: &[f64]) -> DVector<f64> {
+        let mut s = DVector::zeros(self.m);
+        for (i, ri) in r.iter().enumerate() {
+            self.add_restricted(s.as_mut_slice(), i, *ri);
+        }
+        s
+    }
+
+    /// s <- A_c^-1 s.
+    pub fn solve(&self, s: &mut DVector<f64>) {
+        if let Some(ch) = self.chol.as_ref() {
+            ch.solve_mut(s);
+        }
+    }
+
+    /// (P c)_i: the coarse value of row i's aggregate (0 for a row without one).
+    #[inline(always)]
+    pub fn value(&self, c: &DVector<f64>, i: usize) -> f64 {
+        self.aggregate_of(i).map_or(0.0, |g| c[g])
+    }
+}
+
+impl TwoLevel {
+    pub fn new(a: &CsrMatrix, n_ext: usize) -> TwoLevel {
+        let n = a.nrows();
+        let coarse = Coarse::new(a);
         TwoLevel {
-            agg,
-            chol,
+            c: DVector::zeros(coarse.m),
+            agg: coarse.agg,
+            chol: coarse.chol,
             x: vec![0.0; n_ext],
             t: vec![0.0; n],
-            c: DVector::zeros(m),
         }
     }
 
