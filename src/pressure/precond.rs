@@ -96,8 +96,10 @@ impl Preconditioner {
                 }
             }
             Preconditioner::TwoLevelAdditive => {
+                // The unfused form of what `cg::solve` does in its loops.
                 if let Some(c) = f.coarse.as_ref() {
-                    let mut s = c.restrict(r);
+                    let mut s = DVector::zeros(c.len());
+                    c.restrict_into(r, &mut s);
                     c.solve(&mut s);
                     z.par_iter_mut()
                         .zip(r.par_iter())
@@ -141,10 +143,7 @@ const OMEGA: f64 = 2.0 / 3.0;
 /// the last aggregate is left out of the coarse space, which makes A_c regular.
 #[derive(Debug, Clone)]
 pub struct TwoLevel {
-    /// Aggregate of each row; `u32::MAX`: none (left out of the coarse space).
-    agg: Vec<u32>,
-    /// Cholesky factorisation of A_c; None: no coarse space.
-    chol: Option<Cholesky<f64, Dyn>>,
+    coarse: Coarse,
     /// Work: a vector with the ghost columns (kept zero), the residual, the coarse vector.
     x: Vec<f64>,
     t: Vec<f64>,
@@ -231,13 +230,12 @@ impl Coarse {
         }
     }
 
-    /// P^T r, summed in row order.
-    pub fn restrict(&self, r: &[f64]) -> DVector<f64> {
-        let mut s = DVector::zeros(self.m);
+    /// s = P^T r, summed in row order (`s` has `len()` entries).
+    pub fn restrict_into(&self, r: &[f64], s: &mut DVector<f64>) {
+        s.fill(0.0);
         for (i, ri) in r.iter().enumerate() {
             self.add_restricted(s.as_mut_slice(), i, *ri);
         }
-        s
     }
 
     /// s <- A_c^-1 s.
@@ -256,20 +254,18 @@ impl Coarse {
 
 impl TwoLevel {
     pub fn new(a: &CsrMatrix, n_ext: usize) -> TwoLevel {
-        let n = a.nrows();
         let coarse = Coarse::new(a);
         TwoLevel {
-            c: DVector::zeros(coarse.m),
-            agg: coarse.agg,
-            chol: coarse.chol,
+            c: DVector::zeros(coarse.len()),
+            coarse,
             x: vec![0.0; n_ext],
-            t: vec![0.0; n],
+            t: vec![0.0; a.nrows()],
         }
     }
 
     fn apply(&mut self, a: &CsrMatrix, r: &[f64], z: &mut [f64]) {
         let n = a.nrows();
-        let TwoLevel { agg, chol, x, t, c } = self;
+        let TwoLevel { coarse, x, t, c } = self;
         // The iterate lives in x, whose ghost entries stay zero: the products read only the
         // rank's own columns. z1 = S r.
         x[..n]
@@ -284,24 +280,13 @@ impl TwoLevel {
                 .enumerate()
                 .for_each(|(i, ti)| *ti = r[i] - a.row_times(i, xs));
         }
-        c.fill(0.0);
-        for i in 0..n {
-            if agg[i] != u32::MAX {
-                c[agg[i] as usize] += t[i];
-            }
-        }
-        if let Some(ch) = chol.as_ref() {
-            ch.solve_mut(c);
-        }
-        let cs = &*c;
+        coarse.restrict_into(t, c);
+        coarse.solve(c);
+        let (cs, coarse) = (&*c, &*coarse);
         x[..n]
             .par_iter_mut()
-            .zip(agg.par_iter())
-            .for_each(|(x, &g)| {
-                if g != u32::MAX {
-                    *x += cs[g as usize];
-                }
-            });
+            .enumerate()
+            .for_each(|(i, x)| *x += coarse.value(cs, i));
         // z = z2 + S (r - A z2), in one pass.
         let xs: &[f64] = x;
         z.par_iter_mut().enumerate().for_each(|(i, zi)| {
@@ -428,5 +413,73 @@ impl SsorBlock {
             }
             z[k] = s / d;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 2D grid Poisson matrix with a 1:1000 coefficient jump and a Dirichlet top row.
+    fn grid_matrix(m: usize) -> CsrMatrix {
+        let rho = |i: usize, j: usize| if i < m / 2 && j < m / 2 { 1.0 } else { 1000.0 };
+        let mut a = CsrMatrix::default();
+        a.row_ptr.push(0);
+        for j in 0..m {
+            for i in 0..m {
+                let mut d = 0.0;
+                for (di, dj) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                    let (ii, jj) = (i as i64 + di, j as i64 + dj);
+                    if ii >= 0 && jj >= 0 && (ii as usize) < m && (jj as usize) < m {
+                        let c = 2.0 / (rho(i, j) + rho(ii as usize, jj as usize));
+                        a.cols.push((jj as usize * m + ii as usize) as u32);
+                        a.vals.push(-c);
+                        d += c;
+                    } else if jj as usize == m {
+                        d += 1.0 / rho(i, j);
+                    }
+                }
+                a.diag.push(d);
+                a.row_ptr.push(a.cols.len());
+            }
+        }
+        a
+    }
+
+    /// CG needs M^-1 symmetric positive definite: u.M^-1 v = v.M^-1 u and v.M^-1 v > 0.
+    #[test]
+    fn preconditioners_are_symmetric_and_positive() {
+        let a = grid_matrix(40);
+        let n = a.nrows();
+        let u: Vec<f64> = (0..n).map(|i| ((i * 7) as f64 * 0.13).sin()).collect();
+        let v: Vec<f64> = (0..n).map(|i| ((i * 3) as f64 * 0.29).cos()).collect();
+        let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
+        for pre in [
+            Preconditioner::Jacobi,
+            Preconditioner::Ssor,
+            Preconditioner::TwoLevel,
+            Preconditioner::TwoLevelAdditive,
+        ] {
+            let mut f = pre.setup(&a, n);
+            let (mut mu, mut mv) = (vec![0.0; n], vec![0.0; n]);
+            pre.apply(&a, &mut f, &u, &mut mu);
+            pre.apply(&a, &mut f, &v, &mut mv);
+            let (uv, vu) = (dot(&u, &mv), dot(&v, &mu));
+            assert!(
+                (uv - vu).abs() <= 1e-10 * uv.abs().max(vu.abs()),
+                "{pre:?}: u.Mv {uv} against v.Mu {vu}"
+            );
+            assert!(dot(&v, &mv) > 0.0 && dot(&u, &mu) > 0.0, "{pre:?}");
+        }
+        // The additive form adds the coarse solve to Jacobi: it differs from Jacobi.
+        let (mut fj, mut fa) = (
+            Preconditioner::Jacobi.setup(&a, n),
+            Preconditioner::TwoLevelAdditive.setup(&a, n),
+        );
+        let (mut zj, mut za) = (vec![0.0; n], vec![0.0; n]);
+        Preconditioner::Jacobi.apply(&a, &mut fj, &v, &mut zj);
+        Preconditioner::TwoLevelAdditive.apply(&a, &mut fa, &v, &mut za);
+        let diff = zj.iter().zip(&za).map(|(p, q)| (p - q).abs()).sum::<f64>();
+        assert!(diff > 1e-6 * zj.iter().map(|x| x.abs()).sum::<f64>());
     }
 }
