@@ -40,6 +40,37 @@ pub struct CgWork {
 /// next before the fused sum must be redone.
 const HEADROOM: i32 = 4;
 
+/// One CG product q = A p, timed into `st`: the ghost part of p refreshed first, then the
+/// rows in chunks of CH, each chunk's rows made before `per_chunk(p_chunk, q_chunk)` reads
+/// them (the chunk is then in L1). Returns the per-chunk results in chunk order.
+fn timed_product<T: Send>(
+    a: &CsrMatrix,
+    p: &mut [f64],
+    q: &mut [f64],
+    st: &mut CgStats,
+    refresh: &mut impl FnMut(&mut [f64]),
+    per_chunk: impl Fn(&[f64], &[f64]) -> T + Sync,
+) -> Vec<T> {
+    let t0 = Instant::now();
+    refresh(p);
+    st.refresh_seconds += t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let ps: &[f64] = p;
+    let out = q
+        .par_chunks_mut(CH)
+        .enumerate()
+        .map(|(c, qc)| {
+            for (k, qk) in qc.iter_mut().enumerate() {
+                *qk = a.row_times(c * CH + k, ps);
+            }
+            per_chunk(&ps[c * CH..c * CH + qc.len()], qc)
+        })
+        .collect();
+    st.matvec_seconds += t0.elapsed().as_secs_f64();
+    st.matvec_bytes += a.matvec_bytes() as f64;
+    out
+}
+
 /// Solves A x = b to the relative residual `tol`.
 ///
 /// The matrix has `a.nrows()` rows (this rank's unknowns) and may reference ghost columns
@@ -152,33 +183,17 @@ pub fn solve<R: Reduce>(
     // Predicted scales of p.q and of (r.r, r.z).
     let mut s_pq = 0.0;
     let mut s_r = [m[1], m[2]].map(|v| fixed::scale_for(v, bits, HEADROOM));
-    let bytes = a.matvec_bytes() as f64;
     for it in 1..=max_iter {
-        // q = A p, p.q
-        let t0 = Instant::now();
-        refresh(&mut p[..]);
-        st.refresh_seconds += t0.elapsed().as_secs_f64();
-        let t0 = Instant::now();
+        // q = A p, p.q: the sums in a second pass over each chunk (in L1), which vectorises.
+        let mq = timed_product(a, p, q, &mut st, &mut refresh, |pc, qc| {
+            if reproducible {
+                let (m, acc) = fixed::dot_chunk(pc, qc, s_pq);
+                (m.get(), acc.value(), 0.0)
+            } else {
+                (0.0, 0, pc.iter().zip(qc.iter()).map(|(x, y)| x * y).sum())
+            }
+        });
         let ps: &[f64] = p;
-        let mq = q
-            .par_chunks_mut(CH)
-            .enumerate()
-            .map(|(c, qc)| {
-                for (k, qk) in qc.iter_mut().enumerate() {
-                    *qk = a.row_times(c * CH + k, ps);
-                }
-                // The sums in a second pass over the chunk (in L1), which vectorises.
-                let pc = &ps[c * CH..c * CH + qc.len()];
-                if reproducible {
-                    let (m, acc) = fixed::dot_chunk(pc, qc, s_pq);
-                    (m.get(), acc.value(), 0.0)
-                } else {
-                    (0.0, 0, pc.iter().zip(qc.iter()).map(|(x, y)| x * y).sum())
-                }
-            })
-            .collect::<Vec<_>>();
-        st.matvec_seconds += t0.elapsed().as_secs_f64();
-        st.matvec_bytes += bytes;
         let qs: &[f64] = q;
         let pq = if reproducible {
             let (mq, acc) = mq
@@ -357,27 +372,12 @@ fn solve_additive<R: Reduce>(
             .for_each(|(i, pi)| *pi = inv_d[i] * rs[i] + coarse.value(cs, i));
     }
     let mut rz = rz0;
-    let bytes = a.matvec_bytes() as f64;
     for it in 1..=max_iter {
         // q = A p, p.q
-        let t0 = Instant::now();
-        refresh(&mut p[..]);
-        st.refresh_seconds += t0.elapsed().as_secs_f64();
-        let t0 = Instant::now();
+        let pq_parts = timed_product(a, p, q, &mut st, &mut refresh, |pc, qc| {
+            pc.iter().zip(qc.iter()).map(|(x, y)| x * y).sum::<f64>()
+        });
         let ps: &[f64] = p;
-        let pq_parts = q
-            .par_chunks_mut(CH)
-            .enumerate()
-            .map(|(c, qc)| {
-                for (k, qk) in qc.iter_mut().enumerate() {
-                    *qk = a.row_times(c * CH + k, ps);
-                }
-                let pc = &ps[c * CH..c * CH + qc.len()];
-                pc.iter().zip(qc.iter()).map(|(x, y)| x * y).sum::<f64>()
-            })
-            .collect::<Vec<_>>();
-        st.matvec_seconds += t0.elapsed().as_secs_f64();
-        st.matvec_bytes += bytes;
         let pq = comm.sum(pq_parts.iter().sum());
         let alpha = rz / pq;
         // x += alpha p, r -= alpha q; |r|^2, r.D^-1 r, s = P^T r.
