@@ -26,6 +26,17 @@ pub struct CgStats {
     pub refresh_seconds: f64,
 }
 
+impl CgStats {
+    /// Records iteration `it`, whose residual has |r|^2 = `rr`; true where CG stops there:
+    /// converged to `tol`, or a residual that is not finite (the run reports it).
+    fn record(&mut self, it: usize, rr: f64, bnorm: f64, tol: f64) -> bool {
+        self.iterations = it;
+        self.residual = rr.sqrt() / bnorm;
+        self.converged = self.residual < tol;
+        self.converged || !self.residual.is_finite()
+    }
+}
+
 /// Work vectors kept between solves.
 #[derive(Debug, Clone, Default)]
 pub struct CgWork {
@@ -263,13 +274,7 @@ pub fn solve<R: Reduce>(
                     .fold([0.0; 2], |a, b| [a[0] + b.2[0], a[1] + b.2[1]]),
             )
         };
-        st.iterations = it;
-        st.residual = rr.sqrt() / bnorm;
-        if st.residual < tol {
-            st.converged = true;
-            return st;
-        }
-        if !st.residual.is_finite() {
+        if st.record(it, rr, bnorm, tol) {
             return st;
         }
         let beta = rz_new / rz;
@@ -406,13 +411,7 @@ fn solve_additive<R: Reduce>(
         cz.copy_from(&s);
         coarse.solve(&mut cz);
         let [rr, rz_new] = comm.sum_n([f[0], f[1] + s.dot(&cz)]);
-        st.iterations = it;
-        st.residual = rr.sqrt() / bnorm;
-        if st.residual < tol {
-            st.converged = true;
-            return st;
-        }
-        if !st.residual.is_finite() {
+        if st.record(it, rr, bnorm, tol) {
             return st;
         }
         let beta = rz_new / rz;
@@ -554,13 +553,7 @@ fn solve_general<R: Reduce>(
                 [rs[i] * rs[i], rs[i] * zs[i]]
             })
         };
-        st.iterations = it;
-        st.residual = rr.sqrt() / bnorm;
-        if st.residual < tol {
-            st.converged = true;
-            return st;
-        }
-        if !st.residual.is_finite() {
+        if st.record(it, rr, bnorm, tol) {
             return st;
         }
         let beta = rz_new / rz;
