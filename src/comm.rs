@@ -20,6 +20,11 @@ pub trait Reduce {
     fn sum_u64(&self, v: u64) -> u64;
     /// Exact integer sums over ranks (order-free).
     fn sum_i64_n<const N: usize>(&self, v: [i64; N]) -> [i64; N];
+    /// Element-wise sums over ranks of vectors of one length on every rank.
+    fn sum_f64_vec(&self, v: &[f64]) -> Vec<f64>;
+    fn sum_i64_vec(&self, v: &[i64]) -> Vec<i64>;
+    /// Every rank's vector (of any length), concatenated in rank order, on every rank.
+    fn all_gather_i64_vec(&self, v: &[i64]) -> Vec<i64>;
 }
 
 pub struct Comm {
@@ -377,6 +382,50 @@ impl Reduce for Comm {
                 out
             }
             None => v,
+        }
+    }
+
+    fn sum_f64_vec(&self, v: &[f64]) -> Vec<f64> {
+        self.sum_f64s(v)
+    }
+
+    fn sum_i64_vec(&self, v: &[i64]) -> Vec<i64> {
+        match self.multi() {
+            Some(w) => {
+                let t0 = std::time::Instant::now();
+                let mut out = vec![0i64; v.len()];
+                w.all_reduce_into(v, &mut out[..], SystemOperation::sum());
+                self.count_reduction(t0);
+                out
+            }
+            None => v.to_vec(),
+        }
+    }
+
+    fn all_gather_i64_vec(&self, v: &[i64]) -> Vec<i64> {
+        match self.multi() {
+            Some(w) => {
+                let t0 = std::time::Instant::now();
+                let mut counts: Vec<Count> = vec![0; self.size];
+                w.all_gather_into(&(v.len() as Count), &mut counts[..]);
+                let displs: Vec<Count> = counts
+                    .iter()
+                    .scan(0, |acc, &x| {
+                        let d = *acc;
+                        *acc += x;
+                        Some(d)
+                    })
+                    .collect();
+                let total: usize = counts.iter().map(|&c| c as usize).sum();
+                let mut out = vec![0i64; total];
+                {
+                    let mut part = PartitionMut::new(&mut out[..], &counts[..], &displs[..]);
+                    w.all_gather_varcount_into(v, &mut part);
+                }
+                self.count_reduction(t0);
+                out
+            }
+            None => v.to_vec(),
         }
     }
 }

@@ -390,6 +390,10 @@ pub struct Simulation<const D: usize> {
     viscosity_mean: ViscosityMean,
     c_ppe: f64,
     precond: Preconditioner,
+    /// The unknowns' boxes of the global coarse space (`two_level_additive` only) and the
+    /// side of the finest boxes [m].
+    boxes: pressure::Boxes,
+    box_side: f64,
     collision: Option<Collision>,
     pub time: f64,
     pub step: u64,
@@ -600,6 +604,15 @@ impl<const D: usize> Simulation<D> {
             sigma: Vec::new(),
             area0: Vec::new(),
             closed_domain: false,
+            boxes: pressure::Boxes {
+                dim: D,
+                keys: Vec::new(),
+            },
+            box_side: pressure::coarse::Boxes::side(
+                case.particles.spacing,
+                &case.domain.lo,
+                &case.domain.hi,
+            ),
             ppe_pure_neumann: None,
             free_surface: true,
             nd: vec![0.0; n],
@@ -1289,6 +1302,24 @@ impl<const D: usize> Simulation<D> {
                 }
             }));
         });
+        if self.precond == Preconditioner::TwoLevelAdditive {
+            timers.time(Phase::Assembly, || {
+                let per = &self.periodic;
+                let (pos, side) = (&self.p.pos, self.box_side);
+                self.boxes.keys.clear();
+                self.boxes
+                    .keys
+                    .extend(self.ppe.particle_of.iter().map(|&i| {
+                        pressure::Boxes::key(
+                            pos[i as usize].as_slice(),
+                            &per.lo,
+                            &per.hi,
+                            &per.axes,
+                            side,
+                        )
+                    }));
+            });
+        }
         let st = timers.time(Phase::Cg, || {
             let (halo, row_of) = (&self.halo, &self.ppe.row_of);
             let nrows = self.ppe.matrix.nrows();
@@ -1303,6 +1334,7 @@ impl<const D: usize> Simulation<D> {
                 &mut self.cg_ws,
                 self.total,
                 self.case.pressure.reproducible,
+                &self.boxes,
                 |v: &mut [f64]| {
                     let (rows, ghosts) = v.split_at_mut(nrows);
                     let rows: &[f64] = rows;

@@ -297,3 +297,49 @@ fn potential_tension_on_two_ranks_matches_one_rank() {
         ],
     );
 }
+
+/// Runs `case` for `steps` steps on 1 rank and on `np` ranks: the same stats.csv to the
+/// last digit and the same positions to the bit.
+fn identical(case: &str, name: &str, np: usize, steps: u64, extra: &[&str]) {
+    let ms = format!("time.max_steps={steps}");
+    let mut sets = vec![&ms[..], "time.end=100", "output.interval=0"];
+    sets.extend_from_slice(extra);
+    let a = out_dir(&format!("{name}_np1"));
+    run_case_np(1, case, &a, &sets);
+    let b = out_dir(&format!("{name}_np{np}"));
+    let text = run_case_np(np, case, &b, &sets);
+    assert!(text.contains(&format!("ranks: {np},")), "{text}");
+    assert_eq!(last_stat(&a, "step") as u64, steps);
+    let read = |d: &Path| std::fs::read_to_string(d.join("stats.csv")).expect("stats.csv");
+    assert!(
+        read(&a) == read(&b),
+        "{case}: stats.csv differs on {np} ranks"
+    );
+    let (pa, _) = last_state(&a);
+    let (pb, _) = last_state(&b);
+    assert_eq!(pa.len(), pb.len());
+    for (id, xa) in &pa {
+        assert_eq!(
+            Some(xa),
+            pb.get(id),
+            "{case}: particle {id} differs on {np} ranks"
+        );
+    }
+}
+
+#[test]
+fn two_level_additive_is_bit_identical_on_any_number_of_ranks() {
+    // Its coarse space is global: boxes of one grid and A_c summed exactly over the ranks.
+    // The three-fluid bubble in 3D (density 1:1000, CSF), the falling film across the
+    // vertical ring (periodic images among the ghost columns), the dam break on 4 ranks.
+    let pre = "pressure.preconditioner=\"two_level_additive\"";
+    identical(
+        "bubble_water_oil.toml",
+        "additive_bwo",
+        2,
+        20,
+        &["particles.spacing=0.004", pre],
+    );
+    identical("channel_2d.toml", "additive_channel", 2, 60, &[pre]);
+    identical("dam_break_2d.toml", "additive_db2_4", 4, 150, &[pre]);
+}

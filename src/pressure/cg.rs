@@ -4,11 +4,13 @@
 
 use std::time::Instant;
 
+use nalgebra::DVector;
 use rayon::prelude::*;
 
+use super::coarse::{Boxes, GlobalCoarse};
 use super::fixed::{self, Acc, Bound};
 use super::ppe::CsrMatrix;
-use super::precond::{Coarse, Preconditioner};
+use super::precond::Preconditioner;
 use super::SUM_CHUNK as CH;
 use crate::comm::Reduce;
 
@@ -96,7 +98,9 @@ fn timed_product<T: Send>(
 /// the sum is redone in a second pass over all rows at the right scale.
 /// With `reproducible` false, dot products are f64 sums of chunk partials in chunk order
 /// instead (bit-identical for a given number of ranks, not across rank counts), which saves
-/// the fixed-point conversions and two reductions per iteration.
+/// the fixed-point conversions and two reductions per iteration. `boxes`: each row's box,
+/// for the coarse space of `TwoLevelAdditive` (read by no other preconditioner; empty
+/// keys leave that coarse space with one box).
 #[allow(clippy::too_many_arguments)]
 pub fn solve<R: Reduce>(
     a: &CsrMatrix,
@@ -109,10 +113,23 @@ pub fn solve<R: Reduce>(
     ws: &mut CgWork,
     n_bound: u64,
     reproducible: bool,
+    boxes: &Boxes,
     mut refresh: impl FnMut(&mut [f64]),
 ) -> CgStats {
     if pre == Preconditioner::TwoLevelAdditive {
-        return solve_additive(a, b, x, tol, max_iter, comm, ws, refresh);
+        return solve_additive(
+            a,
+            b,
+            x,
+            tol,
+            max_iter,
+            comm,
+            ws,
+            n_bound,
+            reproducible,
+            boxes,
+            refresh,
+        );
     }
     if pre != Preconditioner::Jacobi {
         return solve_general(
@@ -290,13 +307,16 @@ pub fn solve<R: Reduce>(
     st
 }
 
-/// CG with the additive two-level preconditioner z = D^-1 r + P A_c^-1 P^T r (`Coarse`),
-/// its loops fused as Jacobi's are: each iteration makes q = A p with p.q in one pass, the
-/// updates of x and r with |r|^2, r.D^-1 r and the restriction s = P^T r in a second, and
-/// p = z + beta p in a third; r.z = r.D^-1 r + s.A_c^-1 s. The preconditioner depends on
-/// the rank's rows, so the dot products are f64 sums of chunk partials in chunk order
-/// whatever `reproducible` says: bit-identical for a given number of ranks, on any number
-/// of threads.
+/// CG with the additive two-level preconditioner z = D^-1 r + P A_c^-1 P^T r on the global
+/// coarse space (`GlobalCoarse`), its loops fused as Jacobi's are: each iteration makes
+/// q = A p with p.q in one pass, the updates of x and r with |r|^2, r.D^-1 r and the
+/// restriction s = P^T r in a second, and p = z + beta p in a third; then
+/// r.z = r.D^-1 r + s.A_c^-1 s, where s and A_c^-1 s are the same on every rank. With
+/// `reproducible`, the sums of the norms and of the restriction are exact fixed-point
+/// sums at scales predicted from the previous iteration's bound of r (redone in a pass of
+/// their own where the bound shows a prediction unfit), reduced together in one reduction:
+/// the iterates are then the same on any number of ranks and threads. Otherwise they are
+/// f64 sums of chunk partials in chunk order (bit-identical for a given number of ranks).
 #[allow(clippy::too_many_arguments)]
 fn solve_additive<R: Reduce>(
     a: &CsrMatrix,
@@ -306,58 +326,84 @@ fn solve_additive<R: Reduce>(
     max_iter: usize,
     comm: &R,
     ws: &mut CgWork,
+    n_bound: u64,
+    reproducible: bool,
+    boxes: &Boxes,
     mut refresh: impl FnMut(&mut [f64]),
 ) -> CgStats {
     let n = a.nrows();
     let n_ext = x.len();
+    let bits = fixed::bits_for(n_bound);
     let mut st = CgStats::default();
     ws.r.resize(n, 0.0);
     ws.p.resize(n_ext, 0.0);
     ws.q.resize(n, 0.0);
     ws.inv_d.clear();
     ws.inv_d.extend(a.diag.iter().map(|d| 1.0 / d));
-    let coarse = Coarse::new(a);
-    let m = coarse.len();
+    let coarse = GlobalCoarse::new(a, boxes, n_bound, comm, n_ext, &mut refresh);
     let CgWork { r, p, q, inv_d, .. } = ws;
     let inv_d: &[f64] = inv_d;
-    // Chunk partials of K row sums and of P^T r, combined in chunk order.
-    let combine = |parts: Vec<([f64; 3], Vec<f64>)>| {
-        let mut f = [0.0; 3];
-        let mut s = nalgebra::DVector::<f64>::zeros(m);
-        for (pf, ps) in &parts {
-            for k in 0..3 {
-                f[k] += pf[k];
-            }
-            for (sg, v) in s.iter_mut().zip(ps) {
-                *sg += v;
-            }
-        }
-        (f, s)
+    // The bound of |r_i| from that of r_i^2 (rounded down at most by an ulp or two).
+    let root = |m: f64| m.sqrt() * (1.0 + 4.0 * f64::EPSILON);
+    // s = P^T r as exact sums in a pass of its own, at the scale of the bound `mr` of |r|.
+    let restrict_exact = |r: &[f64], mr: f64| {
+        let scale = fixed::scale_for(mr, bits, 0);
+        let parts: Vec<Vec<Acc>> = r
+            .par_chunks(CH)
+            .enumerate()
+            .map(|(c, rc)| coarse.restrict_chunk_fixed(c * CH, rc, scale))
+            .collect();
+        let local = coarse.combine_fixed(parts.iter());
+        DVector::from_vec(fixed::reduce_vec(&local, |_| (scale, mr), comm))
     };
+
     // r = b - A x; |b|^2, |r|^2, r.D^-1 r and s = P^T r.
     let xs: &[f64] = x;
     let parts = r
         .par_chunks_mut(CH)
         .enumerate()
         .map(|(c, rc)| {
+            let mut m = [Bound::default(); 3];
             let mut f = [0.0f64; 3];
-            let mut s = vec![0.0; m];
             for (k, rk) in rc.iter_mut().enumerate() {
                 let i = c * CH + k;
                 let ri = b[i] - a.row_times(i, xs);
                 *rk = ri;
-                f[0] += b[i] * b[i];
-                f[1] += ri * ri;
-                f[2] += ri * ri * inv_d[i];
-                coarse.add_restricted(&mut s, i, ri);
+                let t = [b[i] * b[i], ri * ri, ri * ri * inv_d[i]];
+                for j in 0..3 {
+                    m[j].add(t[j]);
+                    f[j] += t[j];
+                }
             }
-            (f, s)
+            let s = if reproducible {
+                Vec::new()
+            } else {
+                coarse.restrict_chunk_f64(c * CH, rc)
+            };
+            (m.map(Bound::get), f, s)
         })
         .collect::<Vec<_>>();
-    let (f, s) = combine(parts);
+    // Predicted scales of p.q, of (r.r, r.D^-1 r) and of s.
+    let mut s_pq = 0.0;
+    let mut s_r = [0.0; 2];
+    let (bb, rr0, rd0, s, mut mr) = if reproducible {
+        let m = comm.max_n(parts.iter().fold([0.0; 3], |a, b| fixed::max(a, b.0)));
+        s_r = [m[1], m[2]].map(|v| fixed::scale_for(v, bits, HEADROOM));
+        let rs: &[f64] = r;
+        let [bb, rr0, rd0] = fixed::exact_sums(n, n_bound, m, comm, |i| {
+            [b[i] * b[i], rs[i] * rs[i], rs[i] * rs[i] * inv_d[i]]
+        });
+        let mr = root(m[1]);
+        (bb, rr0, rd0, restrict_exact(rs, mr), mr)
+    } else {
+        let f = comm.sum_n(parts.iter().fold([0.0; 3], |a, b| {
+            [a[0] + b.1[0], a[1] + b.1[1], a[2] + b.1[2]]
+        }));
+        let s = comm.sum_f64_vec(&coarse.combine_f64(parts.iter().map(|p| &p.2)));
+        (f[0], f[1], f[2], DVector::from_vec(s), 0.0)
+    };
     let mut cz = s.clone();
     coarse.solve(&mut cz);
-    let [bb, rr0, rz0] = comm.sum_n([f[0], f[1], f[2] + s.dot(&cz)]);
     if bb == 0.0 {
         x[..n].iter_mut().for_each(|v| *v = 0.0);
         st.converged = true;
@@ -376,47 +422,131 @@ fn solve_additive<R: Reduce>(
             .enumerate()
             .for_each(|(i, pi)| *pi = inv_d[i] * rs[i] + coarse.value(cs, i));
     }
-    let mut rz = rz0;
+    let mut rz = rd0 + s.dot(&cz);
+    let mut s_s = fixed::scale_for(mr, bits, HEADROOM);
     for it in 1..=max_iter {
         // q = A p, p.q
         let pq_parts = timed_product(a, p, q, &mut st, &mut refresh, |pc, qc| {
-            pc.iter().zip(qc.iter()).map(|(x, y)| x * y).sum::<f64>()
+            if reproducible {
+                let (m, acc) = fixed::dot_chunk(pc, qc, s_pq);
+                (m.get(), acc.value(), 0.0)
+            } else {
+                (0.0, 0, pc.iter().zip(qc.iter()).map(|(x, y)| x * y).sum())
+            }
         });
         let ps: &[f64] = p;
-        let pq = comm.sum(pq_parts.iter().sum());
+        let qs: &[f64] = q;
+        let pq = if reproducible {
+            let (mq, acc) = pq_parts
+                .iter()
+                .fold((0.0f64, 0i128), |a, b| (a.0.max(b.0), a.1 + b.1));
+            let mq = comm.max_n([mq]);
+            let [pq] = if fixed::scale_fits(s_pq, mq[0], bits) {
+                fixed::reduce([acc], [s_pq], mq, comm)
+            } else {
+                fixed::exact_sums(n, n_bound, mq, comm, |i| [ps[i] * qs[i]])
+            };
+            s_pq = fixed::scale_for(mq[0], bits, HEADROOM);
+            pq
+        } else {
+            comm.sum(pq_parts.iter().map(|p| p.2).sum())
+        };
         let alpha = rz / pq;
         // x += alpha p, r -= alpha q; |r|^2, r.D^-1 r, s = P^T r.
-        let qs: &[f64] = q;
         let parts = x[..n]
             .par_chunks_mut(CH)
             .zip(r.par_chunks_mut(CH))
             .enumerate()
             .map(|(c, (xc, rc))| {
                 let i0 = c * CH;
-                let mut f = [0.0f64; 3];
-                let mut s = vec![0.0; m];
-                for (k, (xk, rk)) in xc.iter_mut().zip(rc.iter_mut()).enumerate() {
-                    let i = i0 + k;
-                    *xk += alpha * ps[i];
-                    *rk -= alpha * qs[i];
-                    let r2 = *rk * *rk;
-                    f[0] += r2;
-                    f[1] += r2 * inv_d[i];
-                    coarse.add_restricted(&mut s, i, *rk);
+                let (pc, qc) = (&ps[i0..i0 + xc.len()], &qs[i0..i0 + xc.len()]);
+                for ((xk, rk), (pk, qk)) in xc.iter_mut().zip(rc.iter_mut()).zip(pc.iter().zip(qc))
+                {
+                    *xk += alpha * pk;
+                    *rk -= alpha * qk;
                 }
-                (f, s)
+                let dc = &inv_d[i0..i0 + xc.len()];
+                if reproducible {
+                    let (m, acc) = fixed::norm_chunk(rc, dc, s_r);
+                    let s = coarse.restrict_chunk_fixed(i0, rc, s_s);
+                    (
+                        m.map(Bound::get),
+                        acc.map(Acc::value),
+                        [0.0; 2],
+                        s,
+                        Vec::new(),
+                    )
+                } else {
+                    let mut f = [0.0; 2];
+                    for (ri, di) in rc.iter().zip(dc) {
+                        let r2 = ri * ri;
+                        f[0] += r2;
+                        f[1] += r2 * di;
+                    }
+                    let s = coarse.restrict_chunk_f64(i0, rc);
+                    ([0.0; 2], [0; 2], f, Vec::new(), s)
+                }
             })
             .collect::<Vec<_>>();
-        let (f, s) = combine(parts);
+        let rs: &[f64] = r;
+        let (rr, rd, s) = if reproducible {
+            let (m, acc) = parts.iter().fold(([0.0; 2], [0i128; 2]), |a, b| {
+                (fixed::max(a.0, b.0), fixed::add(a.1, b.1))
+            });
+            let m = comm.max_n(m);
+            mr = root(m[0]);
+            let fits_r =
+                fixed::scale_fits(s_r[0], m[0], bits) && fixed::scale_fits(s_r[1], m[1], bits);
+            let fits_s = fixed::scale_fits(s_s, mr, bits);
+            let local_s = coarse.combine_fixed(parts.iter().map(|p| &p.3));
+            let out = if fits_r && fits_s {
+                // Norms and restriction in one reduction.
+                let mut local = acc.to_vec();
+                local.extend(local_s);
+                fixed::reduce_vec(
+                    &local,
+                    |k| if k < 2 { (s_r[k], m[k]) } else { (s_s, mr) },
+                    comm,
+                )
+            } else {
+                let [rr, rd] = if fits_r {
+                    fixed::reduce(acc, s_r, m, comm)
+                } else {
+                    fixed::exact_sums(n, n_bound, m, comm, |i| {
+                        let r2 = rs[i] * rs[i];
+                        [r2, r2 * inv_d[i]]
+                    })
+                };
+                let s = if fits_s {
+                    fixed::reduce_vec(&local_s, |_| (s_s, mr), comm)
+                } else {
+                    restrict_exact(rs, mr).as_slice().to_vec()
+                };
+                let mut out = vec![rr, rd];
+                out.extend(s);
+                out
+            };
+            s_r = m.map(|v| fixed::scale_for(v, bits, HEADROOM));
+            s_s = fixed::scale_for(mr, bits, HEADROOM);
+            (out[0], out[1], DVector::from_column_slice(&out[2..]))
+        } else {
+            let [rr, rd] = comm.sum_n(
+                parts
+                    .iter()
+                    .fold([0.0; 2], |a, b| [a[0] + b.2[0], a[1] + b.2[1]]),
+            );
+            let s = comm.sum_f64_vec(&coarse.combine_f64(parts.iter().map(|p| &p.4)));
+            (rr, rd, DVector::from_vec(s))
+        };
         cz.copy_from(&s);
         coarse.solve(&mut cz);
-        let [rr, rz_new] = comm.sum_n([f[0], f[1] + s.dot(&cz)]);
+        let rz_new = rd + s.dot(&cz);
         if st.record(it, rr, bnorm, tol) {
             return st;
         }
         let beta = rz_new / rz;
         rz = rz_new;
-        let (rs, cs) = (&*r, &cz);
+        let cs = &cz;
         p[..n].par_chunks_mut(CH).enumerate().for_each(|(c, pc)| {
             for (k, pk) in pc.iter_mut().enumerate() {
                 let i = c * CH + k;
@@ -606,6 +736,7 @@ mod tests {
             &mut ws,
             n as u64,
             true,
+            &Boxes::default(),
             |_| {},
         );
         assert!(st.converged, "{st:?}");
@@ -627,6 +758,7 @@ mod tests {
             &mut ws,
             n as u64,
             true,
+            &Boxes::default(),
             |_| {},
         );
         assert_eq!(st2.iterations, 0);
@@ -643,6 +775,7 @@ mod tests {
             &mut ws,
             n as u64,
             true,
+            &Boxes::default(),
             |_| {},
         );
         assert!(st3.converged, "{st3:?}");
@@ -703,6 +836,13 @@ mod tests {
         for neumann in [false, true] {
             let a = bubble_matrix(120, neumann);
             let n = a.nrows();
+            // The grid's boxes: row j * 120 + i at (i, j).
+            let boxes = Boxes {
+                dim: 2,
+                keys: (0..n as u64)
+                    .map(|r| (r % 120) | ((r / 120) << super::super::coarse::AXIS_BITS))
+                    .collect(),
+            };
             let xs: Vec<f64> = (0..n).map(|i| ((i % 120) as f64 * 0.05).sin()).collect();
             let mut b: Vec<f64> = (0..n).map(|i| a.row_times(i, &xs)).collect();
             if neumann {
@@ -729,6 +869,7 @@ mod tests {
                     &mut ws,
                     n as u64,
                     true,
+                    &boxes,
                     |_| {},
                 );
                 assert!(st.converged, "{pre:?}, neumann {neumann}: {st:?}");

@@ -178,6 +178,51 @@ pub fn reduce<const K: usize, R: Reduce>(
     out
 }
 
+/// One term's fixed-point value at its scale (`t` already multiplied by the scale,
+/// |t| < 2^50): the value `Acc::add` would accumulate for it.
+#[inline]
+pub fn to_fixed(t: f64) -> i128 {
+    let mut a = Acc::default();
+    a.add(t);
+    a.value()
+}
+
+/// A fixed-point sum back in floating point: v / 2^FRAC_BITS / scale.
+#[inline]
+pub fn from_fixed(v: i128, scale: f64) -> f64 {
+    v as f64 / FRAC / scale
+}
+
+/// `reduce` for a vector of sums of any length: entry k at the scale and with the global
+/// bound `scale_of(k)` returns (0 for a zero scale, NaN where the bound is not finite).
+/// Collective (one reduction of three words per entry).
+pub fn reduce_vec<R: Reduce>(
+    local: &[i128],
+    scale_of: impl Fn(usize) -> (f64, f64),
+    comm: &R,
+) -> Vec<f64> {
+    let mask = (1i128 << WORD) - 1;
+    let mut buf = Vec::with_capacity(3 * local.len());
+    for &v in local {
+        buf.push((v & mask) as i64);
+        buf.push(((v >> WORD) & mask) as i64);
+        buf.push((v >> (2 * WORD)) as i64);
+    }
+    let red = comm.sum_i64_vec(&buf);
+    (0..local.len())
+        .map(|k| {
+            let (scale, max_abs) = scale_of(k);
+            if scale == 0.0 {
+                return if max_abs.is_finite() { 0.0 } else { f64::NAN };
+            }
+            let total = red[3 * k] as i128
+                + ((red[3 * k + 1] as i128) << WORD)
+                + ((red[3 * k + 2] as i128) << (2 * WORD));
+            from_fixed(total, scale)
+        })
+        .collect()
+}
+
 /// Reproducible global sums of K quantities (K <= 4) over i in 0..n, given the global
 /// bounds `max_abs` of the terms' magnitudes: one pass over the terms. Collective.
 pub fn exact_sums<const K: usize, R: Reduce>(

@@ -1,16 +1,20 @@
 //! The pressure step: the Poisson equation's matrix (`ppe`) and its Laplacian
 //! (`laplacian`), its solver (`cg`), the
-//! preconditioner (`precond`) and the pressure gradient that corrects the velocity
+//! preconditioner (`precond`, and the global coarse space of `two_level_additive` in
+//! `coarse`) and the pressure gradient that corrects the velocity
 //! (`gradient`). Each sits behind a small enum selected from the case file.
 
 pub mod cg;
+pub mod coarse;
 pub mod fixed;
 pub mod gradient;
 pub mod laplacian;
 pub mod ppe;
 pub mod precond;
+pub mod skyline;
 
 pub use cg::{solve, CgStats};
+pub use coarse::Boxes;
 pub use fixed::exact_sums;
 pub use gradient::GradientScheme;
 pub use laplacian::LaplacianScheme;

@@ -10,10 +10,12 @@
 //!   the rank's rows (`TwoLevel`): the coarse space removes the smooth error that Jacobi
 //!   leaves, so the iterations grow far less with the size of the system. Couplings to
 //!   other ranks are dropped in it, so results depend on the number of ranks;
-//! - `two_level_additive`: the same coarse solve added to Jacobi instead of wrapped in
+//! - `two_level_additive`: a coarse solve added to Jacobi instead of wrapped in
 //!   smoothing, z = D^-1 r + P A_c^-1 P^T r: more iterations than `two_level`, but each
 //!   costs one matrix-vector product instead of three (`cg::solve` fuses its loops as it
-//!   does Jacobi's). Results depend on the number of ranks.
+//!   does Jacobi's). Its coarse space is global (`coarse::GlobalCoarse`: boxes of one
+//!   grid, A_c summed exactly over all ranks), so with `pressure.reproducible` results are
+//!   bit-identical on any number of ranks, as Jacobi's are.
 
 use std::collections::VecDeque;
 
@@ -57,11 +59,9 @@ impl Preconditioner {
     /// `n_ext`: the length of a vector with the matrix's ghost columns.
     pub fn setup(self, a: &CsrMatrix, n_ext: usize) -> Factors {
         match self {
-            Preconditioner::Jacobi => Factors::default(),
-            Preconditioner::TwoLevelAdditive => Factors {
-                coarse: Some(Coarse::new(a)),
-                ..Default::default()
-            },
+            // The additive form's coarse space needs the rows' boxes and the ranks
+            // (`coarse::GlobalCoarse::new`); `cg::solve` builds it and fuses the loops.
+            Preconditioner::Jacobi | Preconditioner::TwoLevelAdditive => Factors::default(),
             Preconditioner::Ssor => Factors {
                 blocks: (0..a.nrows().div_ceil(SSOR_BLOCK))
                     .into_par_iter()
@@ -77,9 +77,11 @@ impl Preconditioner {
     }
 
     /// z = M^-1 r over the rows of `a` (ghost columns are not read), with `f` from `setup`.
+    /// For `TwoLevelAdditive` this is its Jacobi part only: the coarse part is
+    /// `coarse::GlobalCoarse::apply`, and `cg::solve` fuses both into its loops.
     pub fn apply(self, a: &CsrMatrix, f: &mut Factors, r: &[f64], z: &mut [f64]) {
         match self {
-            Preconditioner::Jacobi => {
+            Preconditioner::Jacobi | Preconditioner::TwoLevelAdditive => {
                 z.par_iter_mut()
                     .zip(r.par_iter())
                     .zip(a.diag.par_iter())
@@ -95,19 +97,6 @@ impl Preconditioner {
                     t.apply(a, r, z);
                 }
             }
-            Preconditioner::TwoLevelAdditive => {
-                // The unfused form of what `cg::solve` does in its loops.
-                if let Some(c) = f.coarse.as_ref() {
-                    let mut s = DVector::zeros(c.len());
-                    c.restrict_into(r, &mut s);
-                    c.solve(&mut s);
-                    z.par_iter_mut()
-                        .zip(r.par_iter())
-                        .zip(a.diag.par_iter())
-                        .enumerate()
-                        .for_each(|(i, ((z, r), d))| *z = r / d + c.value(&s, i));
-                }
-            }
         }
     }
 }
@@ -117,7 +106,6 @@ impl Preconditioner {
 pub struct Factors {
     blocks: Vec<SsorBlock>,
     two_level: Option<TwoLevel>,
-    coarse: Option<Coarse>,
 }
 
 /// Most aggregates of the coarse level: its dense Cholesky factorisation costs
@@ -150,7 +138,7 @@ pub struct TwoLevel {
     c: DVector<f64>,
 }
 
-/// The coarse space of the two-level preconditioners: aggregates of one rank's rows and
+/// The coarse space of the `two_level` preconditioner: aggregates of one rank's rows and
 /// the Cholesky factorisation of A_c = P^T A P.
 #[derive(Debug, Clone)]
 pub struct Coarse {
@@ -418,7 +406,9 @@ impl SsorBlock {
 
 #[cfg(test)]
 mod tests {
+    use super::super::coarse::{Boxes, GlobalCoarse};
     use super::*;
+    use crate::comm::Comm;
 
     /// A 2D grid Poisson matrix with a 1:1000 coefficient jump and a Dirichlet top row.
     fn grid_matrix(m: usize) -> CsrMatrix {
@@ -454,32 +444,42 @@ mod tests {
         let u: Vec<f64> = (0..n).map(|i| ((i * 7) as f64 * 0.13).sin()).collect();
         let v: Vec<f64> = (0..n).map(|i| ((i * 3) as f64 * 0.29).cos()).collect();
         let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
+        let check = |name: &str, mu: &[f64], mv: &[f64]| {
+            let (uv, vu) = (dot(&u, mv), dot(&v, mu));
+            assert!(
+                (uv - vu).abs() <= 1e-10 * uv.abs().max(vu.abs()),
+                "{name}: u.Mv {uv} against v.Mu {vu}"
+            );
+            assert!(dot(&v, mv) > 0.0 && dot(&u, mu) > 0.0, "{name}");
+        };
         for pre in [
             Preconditioner::Jacobi,
             Preconditioner::Ssor,
             Preconditioner::TwoLevel,
-            Preconditioner::TwoLevelAdditive,
         ] {
             let mut f = pre.setup(&a, n);
             let (mut mu, mut mv) = (vec![0.0; n], vec![0.0; n]);
             pre.apply(&a, &mut f, &u, &mut mu);
             pre.apply(&a, &mut f, &v, &mut mv);
-            let (uv, vu) = (dot(&u, &mv), dot(&v, &mu));
-            assert!(
-                (uv - vu).abs() <= 1e-10 * uv.abs().max(vu.abs()),
-                "{pre:?}: u.Mv {uv} against v.Mu {vu}"
-            );
-            assert!(dot(&v, &mv) > 0.0 && dot(&u, &mu) > 0.0, "{pre:?}");
+            check(&format!("{pre:?}"), &mu, &mv);
         }
-        // The additive form adds the coarse solve to Jacobi: it differs from Jacobi.
-        let (mut fj, mut fa) = (
-            Preconditioner::Jacobi.setup(&a, n),
-            Preconditioner::TwoLevelAdditive.setup(&a, n),
-        );
-        let (mut zj, mut za) = (vec![0.0; n], vec![0.0; n]);
-        Preconditioner::Jacobi.apply(&a, &mut fj, &v, &mut zj);
-        Preconditioner::TwoLevelAdditive.apply(&a, &mut fa, &v, &mut za);
-        let diff = zj.iter().zip(&za).map(|(p, q)| (p - q).abs()).sum::<f64>();
+        // The additive form: Jacobi plus the global coarse solve on the grid's boxes.
+        let comm = Comm::serial();
+        let boxes = Boxes {
+            dim: 2,
+            keys: (0..n as u64)
+                .map(|r| (r % 40) | ((r / 40) << super::super::coarse::AXIS_BITS))
+                .collect(),
+        };
+        let c = GlobalCoarse::new(&a, &boxes, n as u64, &comm, n, &mut |_: &mut [f64]| {});
+        assert!(c.len() > 1, "{} aggregates", c.len());
+        let (mut mu, mut mv) = (vec![0.0; n], vec![0.0; n]);
+        c.apply(&a, &u, &mut mu, &comm);
+        c.apply(&a, &v, &mut mv, &comm);
+        check("two_level_additive", &mu, &mv);
+        // It differs from Jacobi.
+        let zj: Vec<f64> = (0..n).map(|i| v[i] / a.diag[i]).collect();
+        let diff = zj.iter().zip(&mv).map(|(p, q)| (p - q).abs()).sum::<f64>();
         assert!(diff > 1e-6 * zj.iter().map(|x| x.abs()).sum::<f64>());
     }
 }
