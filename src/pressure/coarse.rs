@@ -23,8 +23,8 @@ use crate::comm::Reduce;
 
 /// Rows of an aggregate aimed at: the finest boxes (about one row each) merged
 /// log2(BOX_ROWS) times. Smaller aggregates take fewer CG iterations and a larger coarse
-/// system: at 16 rows, 40 iterations on the 2D rising bubble at h = 1/80 and 1/160 alike,
-/// against 64-66 at 32 (runs of `scripts/precond`, docs/performance.md).
+/// system; at 16 rows the iterations hardly depend on the size of the system (36-40 a step
+/// from 2,000 to 62,000 particles in `scripts/precond`, docs/performance.md).
 pub const BOX_ROWS: usize = 16;
 /// Most aggregates of the coarse level.
 pub const COARSE_MAX: usize = 8192;
