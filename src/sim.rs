@@ -124,6 +124,18 @@ impl CaseReport {
             ),
             None => println!("PPE source: {}, gamma = {} at every step", pr.source, pr.gamma),
         }
+        let precond = Preconditioner::from_name(&pr.preconditioner).ok();
+        let bits = match (pr.reproducible, precond) {
+            (true, Some(Preconditioner::Jacobi | Preconditioner::TwoLevelAdditive)) => {
+                "results bit-identical on any number of ranks and threads"
+            }
+            (true, _) => "results depend on the number of ranks, not of threads",
+            (false, _) => "f64 sums: results bit-identical for a given number of ranks",
+        };
+        println!(
+            "CG: preconditioner {}, tolerance {:e}; {bits}",
+            pr.preconditioner, pr.tolerance
+        );
         let mus: Vec<f64> = case
             .fluids
             .iter()

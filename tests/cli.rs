@@ -195,6 +195,28 @@ fn check_output(case: &str, sets: &[&str]) -> String {
     out
 }
 
+#[test]
+fn check_says_which_preconditioners_give_the_same_bits_on_any_number_of_ranks() {
+    let line = |sets: &[&str]| {
+        let out = check_output("dam_break_2d.toml", sets);
+        out.lines()
+            .find(|l| l.starts_with("CG: "))
+            .unwrap_or_else(|| panic!("no CG line in:\n{out}"))
+            .to_string()
+    };
+    let any = "bit-identical on any number of ranks and threads";
+    assert!(line(&[]).contains(any), "{}", line(&[]));
+    let additive = line(&["pressure.preconditioner=\"two_level_additive\""]);
+    assert!(additive.contains(any), "{additive}");
+    let local = line(&["pressure.preconditioner=\"two_level\""]);
+    assert!(local.contains("depend on the number of ranks"), "{local}");
+    let f64_sums = line(&["pressure.reproducible=false"]);
+    assert!(
+        f64_sums.contains("for a given number of ranks"),
+        "{f64_sums}"
+    );
+}
+
 /// Walls keep the compression part of their number-density term only where the free
 /// surface is judged (void within the domain), unless `walls.suction` is set; in a closed
 /// domain that particles fill (no judgement) they pull, as seed eq. 9 has it.
