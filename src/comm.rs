@@ -11,6 +11,18 @@ use mpi::traits::*;
 use mpi::Count;
 
 /// Global reductions used by the solver (CG dot products, statistics).
+/// Displacements of consecutive blocks of `counts` items (the exclusive prefix sums).
+fn displs(counts: &[Count]) -> Vec<Count> {
+    counts
+        .iter()
+        .scan(0, |acc, &x| {
+            let d = *acc;
+            *acc += x;
+            Some(d)
+        })
+        .collect()
+}
+
 pub trait Reduce {
     /// Sum over ranks. Each rank passes its local partial, summed in a fixed order.
     fn sum(&self, v: f64) -> f64;
@@ -18,10 +30,9 @@ pub trait Reduce {
     fn max(&self, v: f64) -> f64;
     fn max_n<const N: usize>(&self, v: [f64; N]) -> [f64; N];
     fn sum_u64(&self, v: u64) -> u64;
-    /// Exact integer sums over ranks (order-free).
-    fn sum_i64_n<const N: usize>(&self, v: [i64; N]) -> [i64; N];
     /// Element-wise sums over ranks of vectors of one length on every rank.
     fn sum_f64_vec(&self, v: &[f64]) -> Vec<f64>;
+    /// Exact integer sums over ranks (order-free).
     fn sum_i64_vec(&self, v: &[i64]) -> Vec<i64>;
     /// Every rank's vector (of any length), concatenated in rank order, on every rank.
     fn all_gather_i64_vec(&self, v: &[i64]) -> Vec<i64>;
@@ -311,15 +322,6 @@ impl Comm {
         let sc: Vec<Count> = counts.iter().map(|&c| c as Count).collect();
         let mut rc: Vec<Count> = vec![0; self.size];
         w.all_to_all_into(&sc[..], &mut rc[..]);
-        let displs = |c: &[Count]| -> Vec<Count> {
-            c.iter()
-                .scan(0, |acc, &x| {
-                    let d = *acc;
-                    *acc += x;
-                    Some(d)
-                })
-                .collect()
-        };
         let sd = displs(&sc);
         let rd = displs(&rc);
         let total: usize = rc.iter().map(|&c| c as usize).sum();
@@ -372,19 +374,6 @@ impl Reduce for Comm {
         self.sum_u64s(&[v])[0]
     }
 
-    fn sum_i64_n<const N: usize>(&self, v: [i64; N]) -> [i64; N] {
-        match self.multi() {
-            Some(w) => {
-                let t0 = std::time::Instant::now();
-                let mut out = [0i64; N];
-                w.all_reduce_into(&v[..], &mut out[..], SystemOperation::sum());
-                self.count_reduction(t0);
-                out
-            }
-            None => v,
-        }
-    }
-
     fn sum_f64_vec(&self, v: &[f64]) -> Vec<f64> {
         self.sum_f64s(v)
     }
@@ -408,14 +397,7 @@ impl Reduce for Comm {
                 let t0 = std::time::Instant::now();
                 let mut counts: Vec<Count> = vec![0; self.size];
                 w.all_gather_into(&(v.len() as Count), &mut counts[..]);
-                let displs: Vec<Count> = counts
-                    .iter()
-                    .scan(0, |acc, &x| {
-                        let d = *acc;
-                        *acc += x;
-                        Some(d)
-                    })
-                    .collect();
+                let displs = displs(&counts);
                 let total: usize = counts.iter().map(|&c| c as usize).sum();
                 let mut out = vec![0i64; total];
                 {

@@ -84,6 +84,49 @@ fn timed_product<T: Send>(
     out
 }
 
+/// q = A p (`timed_product`) and p.q: with `reproducible` an exact sum at the predicted
+/// scale `s_pq`, made chunk by chunk in the product's loop (`fixed::dot_chunk`, in L1, which
+/// vectorises) and redone in a pass of its own where the global bound shows the prediction
+/// unfit; `s_pq` becomes the next iteration's prediction. Otherwise f64 chunk partials in
+/// chunk order. Collective.
+#[allow(clippy::too_many_arguments)]
+fn product_and_pq<R: Reduce>(
+    a: &CsrMatrix,
+    p: &mut [f64],
+    q: &mut [f64],
+    st: &mut CgStats,
+    refresh: &mut impl FnMut(&mut [f64]),
+    reproducible: bool,
+    s_pq: &mut f64,
+    n_bound: u64,
+    comm: &R,
+) -> f64 {
+    let (n, bits, scale) = (a.nrows(), fixed::bits_for(n_bound), *s_pq);
+    let parts = timed_product(a, p, q, st, refresh, |pc, qc| {
+        if reproducible {
+            let (m, acc) = fixed::dot_chunk(pc, qc, scale);
+            (m.get(), acc.value(), 0.0)
+        } else {
+            (0.0, 0, pc.iter().zip(qc.iter()).map(|(x, y)| x * y).sum())
+        }
+    });
+    if !reproducible {
+        return comm.sum(parts.iter().map(|p| p.2).sum());
+    }
+    let (ps, qs): (&[f64], &[f64]) = (p, q);
+    let (mq, acc) = parts
+        .iter()
+        .fold((0.0f64, 0i128), |a, b| (a.0.max(b.0), a.1 + b.1));
+    let mq = comm.max_n([mq]);
+    let [pq] = if fixed::scale_fits(scale, mq[0], bits) {
+        fixed::reduce([acc], [scale], mq, comm)
+    } else {
+        fixed::exact_sums(n, n_bound, mq, comm, |i| [ps[i] * qs[i]])
+    };
+    *s_pq = fixed::scale_for(mq[0], bits, HEADROOM);
+    pq
+}
+
 /// Solves A x = b to the relative residual `tol`.
 ///
 /// The matrix has `a.nrows()` rows (this rank's unknowns) and may reference ghost columns
@@ -212,32 +255,20 @@ pub fn solve<R: Reduce>(
     let mut s_pq = 0.0;
     let mut s_r = [m[1], m[2]].map(|v| fixed::scale_for(v, bits, HEADROOM));
     for it in 1..=max_iter {
-        // q = A p, p.q: the sums in a second pass over each chunk (in L1), which vectorises.
-        let mq = timed_product(a, p, q, &mut st, &mut refresh, |pc, qc| {
-            if reproducible {
-                let (m, acc) = fixed::dot_chunk(pc, qc, s_pq);
-                (m.get(), acc.value(), 0.0)
-            } else {
-                (0.0, 0, pc.iter().zip(qc.iter()).map(|(x, y)| x * y).sum())
-            }
-        });
+        // q = A p, p.q
+        let pq = product_and_pq(
+            a,
+            p,
+            q,
+            &mut st,
+            &mut refresh,
+            reproducible,
+            &mut s_pq,
+            n_bound,
+            comm,
+        );
         let ps: &[f64] = p;
         let qs: &[f64] = q;
-        let pq = if reproducible {
-            let (mq, acc) = mq
-                .iter()
-                .fold((0.0f64, 0i128), |a, b| (a.0.max(b.0), a.1 + b.1));
-            let mq = comm.max_n([mq]);
-            let [pq] = if fixed::scale_fits(s_pq, mq[0], bits) {
-                fixed::reduce([acc], [s_pq], mq, comm)
-            } else {
-                fixed::exact_sums(n, n_bound, mq, comm, |i| [ps[i] * qs[i]])
-            };
-            s_pq = fixed::scale_for(mq[0], bits, HEADROOM);
-            pq
-        } else {
-            comm.sum(mq.iter().map(|p| p.2).sum())
-        };
         let alpha = rz / pq;
         // x += alpha p, r -= alpha q; then |r|^2 and r.z
         let parts = x[..n]
@@ -426,31 +457,19 @@ fn solve_additive<R: Reduce>(
     let mut s_s = fixed::scale_for(mr, bits, HEADROOM);
     for it in 1..=max_iter {
         // q = A p, p.q
-        let pq_parts = timed_product(a, p, q, &mut st, &mut refresh, |pc, qc| {
-            if reproducible {
-                let (m, acc) = fixed::dot_chunk(pc, qc, s_pq);
-                (m.get(), acc.value(), 0.0)
-            } else {
-                (0.0, 0, pc.iter().zip(qc.iter()).map(|(x, y)| x * y).sum())
-            }
-        });
+        let pq = product_and_pq(
+            a,
+            p,
+            q,
+            &mut st,
+            &mut refresh,
+            reproducible,
+            &mut s_pq,
+            n_bound,
+            comm,
+        );
         let ps: &[f64] = p;
         let qs: &[f64] = q;
-        let pq = if reproducible {
-            let (mq, acc) = pq_parts
-                .iter()
-                .fold((0.0f64, 0i128), |a, b| (a.0.max(b.0), a.1 + b.1));
-            let mq = comm.max_n([mq]);
-            let [pq] = if fixed::scale_fits(s_pq, mq[0], bits) {
-                fixed::reduce([acc], [s_pq], mq, comm)
-            } else {
-                fixed::exact_sums(n, n_bound, mq, comm, |i| [ps[i] * qs[i]])
-            };
-            s_pq = fixed::scale_for(mq[0], bits, HEADROOM);
-            pq
-        } else {
-            comm.sum(pq_parts.iter().map(|p| p.2).sum())
-        };
         let alpha = rz / pq;
         // x += alpha p, r -= alpha q; |r|^2, r.D^-1 r, s = P^T r.
         let parts = x[..n]

@@ -151,30 +151,9 @@ pub fn reduce<const K: usize, R: Reduce>(
     max_abs: [f64; K],
     comm: &R,
 ) -> [f64; K] {
-    let mask = (1i128 << WORD) - 1;
-    let mut buf = [0i64; 12];
-    for k in 0..K {
-        let v = local[k];
-        buf[3 * k] = (v & mask) as i64;
-        buf[3 * k + 1] = ((v >> WORD) & mask) as i64;
-        buf[3 * k + 2] = (v >> (2 * WORD)) as i64;
-    }
-    let red = comm.sum_i64_n(buf);
+    let v = reduce_vec(&local, |k| (scale[k], max_abs[k]), comm);
     let mut out = [0.0; K];
-    for k in 0..K {
-        if scale[k] == 0.0 {
-            out[k] = if max_abs[k].is_finite() {
-                0.0
-            } else {
-                f64::NAN
-            };
-            continue;
-        }
-        let total = red[3 * k] as i128
-            + ((red[3 * k + 1] as i128) << WORD)
-            + ((red[3 * k + 2] as i128) << (2 * WORD));
-        out[k] = total as f64 / FRAC / scale[k];
-    }
+    out.copy_from_slice(&v);
     out
 }
 
