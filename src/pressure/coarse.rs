@@ -511,6 +511,89 @@ impl GlobalCoarse {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::comm::Comm;
+
+    /// The 5-point Laplacian on an m x m grid (row j m + i at box (i, j)), with a Dirichlet
+    /// bottom row unless `neumann`, and the grid's boxes.
+    fn grid(m: usize, neumann: bool) -> (CsrMatrix, Boxes) {
+        let mut a = CsrMatrix::default();
+        a.row_ptr.push(0);
+        for j in 0..m {
+            for i in 0..m {
+                let mut d = 0.0;
+                for (di, dj) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                    let (ii, jj) = (i as i64 + di, j as i64 + dj);
+                    if ii >= 0 && jj >= 0 && (ii as usize) < m && (jj as usize) < m {
+                        a.cols.push((jj as usize * m + ii as usize) as u32);
+                        a.vals.push(-1.0);
+                        d += 1.0;
+                    } else if jj < 0 && !neumann {
+                        d += 1.0;
+                    }
+                }
+                a.diag.push(d);
+                a.row_ptr.push(a.cols.len());
+            }
+        }
+        let keys = (0..(m * m) as u64)
+            .map(|r| (r % m as u64) | ((r / m as u64) << AXIS_BITS))
+            .collect();
+        (a, Boxes { dim: 2, keys })
+    }
+
+    #[test]
+    fn aggregates_hold_box_rows_and_a_neumann_matrix_loses_one() {
+        let comm = Comm::serial();
+        let n_of = |a: &CsrMatrix| a.nrows() as u64;
+        for (m, neumann) in [(64, false), (64, true)] {
+            let (a, boxes) = grid(m, neumann);
+            let c = GlobalCoarse::new(&a, &boxes, n_of(&a), &comm, a.nrows(), &mut |_| {});
+            // 16-cell boxes (4 x 4) tile the 64 x 64 grid: 256 aggregates, one fewer
+            // without a Dirichlet row, whose rows then have none.
+            let want = if neumann { 255 } else { 256 };
+            assert_eq!(c.len(), want, "neumann {neumann}");
+            let mut size = vec![0; c.len()];
+            let mut without = 0;
+            for i in 0..a.nrows() {
+                match c.aggregate_of(i) {
+                    Some(g) => size[g] += 1,
+                    None => without += 1,
+                }
+            }
+            assert!(size.iter().all(|&k| k == BOX_ROWS), "{size:?}");
+            assert_eq!(without, if neumann { BOX_ROWS } else { 0 });
+        }
+    }
+
+    #[test]
+    fn boxes_are_merged_while_the_factorisation_would_cost_too_much() {
+        // A 512 x 512 grid in 16-cell boxes: 16,384 aggregates, above COARSE_MAX and with a
+        // profile of 128 boxes, so the boxes are merged until both limits hold.
+        let comm = Comm::serial();
+        let (a, boxes) = grid(512, false);
+        let n = a.nrows();
+        let c = GlobalCoarse::new(&a, &boxes, n as u64, &comm, n, &mut |_| {});
+        assert!(
+            c.len() <= COARSE_MAX && c.len() >= COARSE_MAX / 4,
+            "{}",
+            c.len()
+        );
+        // The coarse solve is that of P^T A P: for r = A P e_g, z's coarse part is e_g.
+        let g = c.len() / 2;
+        let pe: Vec<f64> = (0..n)
+            .map(|i| c.value(&DVector::from_fn(c.len(), |k, _| f64::from(k == g)), i))
+            .collect();
+        let r: Vec<f64> = (0..n).map(|i| a.row_times(i, &pe)).collect();
+        let mut s = DVector::from_vec(comm.sum_f64_vec(&c.restrict_chunk_f64(0, &r)));
+        c.solve(&mut s);
+        for (k, v) in s.iter().enumerate() {
+            let want = f64::from(k == g);
+            assert!(
+                (v - want).abs() < 1e-9,
+                "coarse unknown {k}: {v} against {want}"
+            );
+        }
+    }
 
     #[test]
     fn merging_halves_one_axis_at_a_time() {
