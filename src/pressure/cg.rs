@@ -157,24 +157,9 @@ pub fn solve<R: Reduce>(
     n_bound: u64,
     reproducible: bool,
     boxes: &Boxes,
-    mut refresh: impl FnMut(&mut [f64]),
+    refresh: impl FnMut(&mut [f64]),
 ) -> CgStats {
-    if pre == Preconditioner::TwoLevelAdditive {
-        return solve_additive(
-            a,
-            b,
-            x,
-            tol,
-            max_iter,
-            comm,
-            ws,
-            n_bound,
-            reproducible,
-            boxes,
-            refresh,
-        );
-    }
-    if pre != Preconditioner::Jacobi {
+    if pre != Preconditioner::Jacobi && pre != Preconditioner::TwoLevelAdditive {
         return solve_general(
             a,
             b,
@@ -189,167 +174,34 @@ pub fn solve<R: Reduce>(
             refresh,
         );
     }
-    let n = a.nrows();
-    let n_ext = x.len();
-    let bits = fixed::bits_for(n_bound);
-    let mut st = CgStats::default();
-    ws.r.resize(n, 0.0);
-    ws.p.resize(n_ext, 0.0);
-    ws.q.resize(n, 0.0);
-    ws.inv_d.clear();
-    ws.inv_d.extend(a.diag.iter().map(|d| 1.0 / d));
-    let CgWork { r, p, q, inv_d, .. } = ws;
-    let inv_d: &[f64] = inv_d;
-
-    // r = b - A x, p = M^-1 r; then |b|^2, |r|^2, r.z (two passes: no prediction yet).
-    let xs: &[f64] = x;
-    let parts = r
-        .par_chunks_mut(CH)
-        .zip(p.par_chunks_mut(CH))
-        .enumerate()
-        .map(|(c, (rc, pc))| {
-            let mut m = [Bound::default(); 3];
-            let mut f = [0.0f64; 3];
-            for k in 0..rc.len() {
-                let i = c * CH + k;
-                let ri = b[i] - a.row_times(i, xs);
-                rc[k] = ri;
-                pc[k] = inv_d[i] * ri;
-                let t = [b[i] * b[i], ri * ri, ri * pc[k]];
-                for j in 0..3 {
-                    m[j].add(t[j]);
-                    f[j] += t[j];
-                }
-            }
-            (m.map(Bound::get), f)
-        })
-        .collect::<Vec<_>>();
-    let m = parts.iter().fold([0.0; 3], |a, b| fixed::max(a, b.0));
-    // The global bounds (they also seed the predicted scales below, which must be the same
-    // on every rank).
-    let m = if reproducible { comm.max_n(m) } else { m };
-    let [bb, rr0, rz0] = if reproducible {
-        let (rs, ps): (&[f64], &[f64]) = (r, p);
-        fixed::exact_sums(n, n_bound, m, comm, |i| {
-            [b[i] * b[i], rs[i] * rs[i], rs[i] * ps[i]]
-        })
-    } else {
-        // Chunk partials in chunk order: the same for any number of threads.
-        comm.sum_n(parts.iter().fold([0.0; 3], |a, b| {
-            [a[0] + b.1[0], a[1] + b.1[1], a[2] + b.1[2]]
-        }))
-    };
-    if bb == 0.0 {
-        x[..n].iter_mut().for_each(|v| *v = 0.0);
-        st.converged = true;
-        return st;
-    }
-    let bnorm = bb.sqrt();
-    st.residual = rr0.sqrt() / bnorm;
-    if st.residual < tol {
-        st.converged = true;
-        return st;
-    }
-    let mut rz = rz0;
-    // Predicted scales of p.q and of (r.r, r.z).
-    let mut s_pq = 0.0;
-    let mut s_r = [m[1], m[2]].map(|v| fixed::scale_for(v, bits, HEADROOM));
-    for it in 1..=max_iter {
-        // q = A p, p.q
-        let pq = product_and_pq(
-            a,
-            p,
-            q,
-            &mut st,
-            &mut refresh,
-            reproducible,
-            &mut s_pq,
-            n_bound,
-            comm,
-        );
-        let ps: &[f64] = p;
-        let qs: &[f64] = q;
-        let alpha = rz / pq;
-        // x += alpha p, r -= alpha q; then |r|^2 and r.z
-        let parts = x[..n]
-            .par_chunks_mut(CH)
-            .zip(r.par_chunks_mut(CH))
-            .enumerate()
-            .map(|(c, (xc, rc))| {
-                let i0 = c * CH;
-                let (pc, qc) = (&ps[i0..i0 + xc.len()], &qs[i0..i0 + xc.len()]);
-                for ((xk, rk), (pk, qk)) in xc.iter_mut().zip(rc.iter_mut()).zip(pc.iter().zip(qc))
-                {
-                    *xk += alpha * pk;
-                    *rk -= alpha * qk;
-                }
-                let dc = &inv_d[i0..i0 + xc.len()];
-                if reproducible {
-                    let (m, acc) = fixed::norm_chunk(rc, dc, s_r);
-                    (m.map(Bound::get), acc.map(Acc::value), [0.0; 2])
-                } else {
-                    let mut f = [0.0; 2];
-                    for (ri, di) in rc.iter().zip(dc) {
-                        let r2 = ri * ri;
-                        f[0] += r2;
-                        f[1] += r2 * di;
-                    }
-                    ([0.0; 2], [0; 2], f)
-                }
-            })
-            .collect::<Vec<_>>();
-        let rs: &[f64] = r;
-        let [rr, rz_new] = if reproducible {
-            let (m, acc) = parts.iter().fold(([0.0; 2], [0i128; 2]), |a, b| {
-                (fixed::max(a.0, b.0), fixed::add(a.1, b.1))
-            });
-            let m = comm.max_n(m);
-            let sums =
-                if fixed::scale_fits(s_r[0], m[0], bits) && fixed::scale_fits(s_r[1], m[1], bits) {
-                    fixed::reduce(acc, s_r, m, comm)
-                } else {
-                    fixed::exact_sums(n, n_bound, m, comm, |i| {
-                        let r2 = rs[i] * rs[i];
-                        [r2, r2 * inv_d[i]]
-                    })
-                };
-            s_r = m.map(|v| fixed::scale_for(v, bits, HEADROOM));
-            sums
-        } else {
-            comm.sum_n(
-                parts
-                    .iter()
-                    .fold([0.0; 2], |a, b| [a[0] + b.2[0], a[1] + b.2[1]]),
-            )
-        };
-        if st.record(it, rr, bnorm, tol) {
-            return st;
-        }
-        let beta = rz_new / rz;
-        rz = rz_new;
-        p[..n].par_chunks_mut(CH).enumerate().for_each(|(c, pc)| {
-            let i0 = c * CH;
-            let (dc, rc) = (&inv_d[i0..i0 + pc.len()], &rs[i0..i0 + pc.len()]);
-            for ((pk, di), ri) in pc.iter_mut().zip(dc).zip(rc) {
-                *pk = di * ri + beta * *pk;
-            }
-        });
-    }
-    st
+    solve_fused(
+        a,
+        b,
+        x,
+        tol,
+        max_iter,
+        comm,
+        ws,
+        n_bound,
+        reproducible,
+        (pre == Preconditioner::TwoLevelAdditive).then_some(boxes),
+        refresh,
+    )
 }
 
-/// CG with the additive two-level preconditioner z = D^-1 r + P A_c^-1 P^T r on the global
-/// coarse space (`GlobalCoarse`), its loops fused as Jacobi's are: each iteration makes
-/// q = A p with p.q in one pass, the updates of x and r with |r|^2, r.D^-1 r and the
-/// restriction s = P^T r in a second, and p = z + beta p in a third; then
-/// r.z = r.D^-1 r + s.A_c^-1 s, where s and A_c^-1 s are the same on every rank. With
-/// `reproducible`, the sums of the norms and of the restriction are exact fixed-point
+/// CG with Jacobi's preconditioner, z = D^-1 r, or (`boxes` given) the additive two-level
+/// one, z = D^-1 r + P A_c^-1 P^T r on the global coarse space (`GlobalCoarse`), its loops
+/// fused: each iteration makes q = A p with p.q in one pass (`product_and_pq`), the
+/// updates of x and r with |r|^2, r.D^-1 r and the restriction s = P^T r in a second, and
+/// p = z + beta p in a third; then r.z = r.D^-1 r + s.A_c^-1 s, where s and A_c^-1 s are
+/// the same on every rank (without a coarse space s is empty and these are Jacobi's CG).
+/// With `reproducible`, the sums of the norms and of the restriction are exact fixed-point
 /// sums at scales predicted from the previous iteration's bound of r (redone in a pass of
 /// their own where the bound shows a prediction unfit), reduced together in one reduction:
 /// the iterates are then the same on any number of ranks and threads. Otherwise they are
 /// f64 sums of chunk partials in chunk order (bit-identical for a given number of ranks).
 #[allow(clippy::too_many_arguments)]
-fn solve_additive<R: Reduce>(
+fn solve_fused<R: Reduce>(
     a: &CsrMatrix,
     b: &[f64],
     x: &mut [f64],
@@ -359,7 +211,7 @@ fn solve_additive<R: Reduce>(
     ws: &mut CgWork,
     n_bound: u64,
     reproducible: bool,
-    boxes: &Boxes,
+    boxes: Option<&Boxes>,
     mut refresh: impl FnMut(&mut [f64]),
 ) -> CgStats {
     let n = a.nrows();
@@ -371,13 +223,19 @@ fn solve_additive<R: Reduce>(
     ws.q.resize(n, 0.0);
     ws.inv_d.clear();
     ws.inv_d.extend(a.diag.iter().map(|d| 1.0 / d));
-    let coarse = GlobalCoarse::new(a, boxes, n_bound, comm, n_ext, &mut refresh);
+    let coarse = match boxes {
+        Some(bx) => GlobalCoarse::new(a, bx, n_bound, comm, n_ext, &mut refresh),
+        None => GlobalCoarse::none(n),
+    };
     let CgWork { r, p, q, inv_d, .. } = ws;
     let inv_d: &[f64] = inv_d;
     // The bound of |r_i| from that of r_i^2 (rounded down at most by an ulp or two).
     let root = |m: f64| m.sqrt() * (1.0 + 4.0 * f64::EPSILON);
     // s = P^T r as exact sums in a pass of its own, at the scale of the bound `mr` of |r|.
     let restrict_exact = |r: &[f64], mr: f64| {
+        if coarse.is_empty() {
+            return DVector::zeros(0);
+        }
         let scale = fixed::scale_for(mr, bits, 0);
         let parts: Vec<Vec<Acc>> = r
             .par_chunks(CH)
@@ -400,7 +258,7 @@ fn solve_additive<R: Reduce>(
                 let i = c * CH + k;
                 let ri = b[i] - a.row_times(i, xs);
                 *rk = ri;
-                let t = [b[i] * b[i], ri * ri, ri * ri * inv_d[i]];
+                let t = [b[i] * b[i], ri * ri, ri * (inv_d[i] * ri)];
                 for j in 0..3 {
                     m[j].add(t[j]);
                     f[j] += t[j];
@@ -422,7 +280,7 @@ fn solve_additive<R: Reduce>(
         s_r = [m[1], m[2]].map(|v| fixed::scale_for(v, bits, HEADROOM));
         let rs: &[f64] = r;
         let [bb, rr0, rd0] = fixed::exact_sums(n, n_bound, m, comm, |i| {
-            [b[i] * b[i], rs[i] * rs[i], rs[i] * rs[i] * inv_d[i]]
+            [b[i] * b[i], rs[i] * rs[i], rs[i] * (inv_d[i] * rs[i])]
         });
         let mr = root(m[1]);
         (bb, rr0, rd0, restrict_exact(rs, mr), mr)
@@ -430,8 +288,8 @@ fn solve_additive<R: Reduce>(
         let f = comm.sum_n(parts.iter().fold([0.0; 3], |a, b| {
             [a[0] + b.1[0], a[1] + b.1[1], a[2] + b.1[2]]
         }));
-        let s = comm.sum_f64_vec(&coarse.combine_f64(parts.iter().map(|p| &p.2)));
-        (f[0], f[1], f[2], DVector::from_vec(s), 0.0)
+        let s = coarse.reduce_f64(parts.iter().map(|p| &p.2), comm);
+        (f[0], f[1], f[2], s, 0.0)
     };
     let mut cz = s.clone();
     coarse.solve(&mut cz);
@@ -451,7 +309,7 @@ fn solve_additive<R: Reduce>(
         p[..n]
             .par_iter_mut()
             .enumerate()
-            .for_each(|(i, pi)| *pi = inv_d[i] * rs[i] + coarse.value(cs, i));
+            .for_each(|(i, pi)| *pi = coarse.plus(cs, i, inv_d[i] * rs[i]));
     }
     let mut rz = rd0 + s.dot(&cz);
     let mut s_s = fixed::scale_for(mr, bits, HEADROOM);
@@ -516,7 +374,7 @@ fn solve_additive<R: Reduce>(
             mr = root(m[0]);
             let fits_r =
                 fixed::scale_fits(s_r[0], m[0], bits) && fixed::scale_fits(s_r[1], m[1], bits);
-            let fits_s = fixed::scale_fits(s_s, mr, bits);
+            let fits_s = coarse.is_empty() || fixed::scale_fits(s_s, mr, bits);
             let local_s = coarse.combine_fixed(parts.iter().map(|p| &p.3));
             let out = if fits_r && fits_s {
                 // Norms and restriction in one reduction.
@@ -554,8 +412,7 @@ fn solve_additive<R: Reduce>(
                     .iter()
                     .fold([0.0; 2], |a, b| [a[0] + b.2[0], a[1] + b.2[1]]),
             );
-            let s = comm.sum_f64_vec(&coarse.combine_f64(parts.iter().map(|p| &p.4)));
-            (rr, rd, DVector::from_vec(s))
+            (rr, rd, coarse.reduce_f64(parts.iter().map(|p| &p.4), comm))
         };
         cz.copy_from(&s);
         coarse.solve(&mut cz);
@@ -567,9 +424,17 @@ fn solve_additive<R: Reduce>(
         rz = rz_new;
         let cs = &cz;
         p[..n].par_chunks_mut(CH).enumerate().for_each(|(c, pc)| {
-            for (k, pk) in pc.iter_mut().enumerate() {
-                let i = c * CH + k;
-                *pk = inv_d[i] * rs[i] + coarse.value(cs, i) + beta * *pk;
+            let i0 = c * CH;
+            let (dc, rc) = (&inv_d[i0..i0 + pc.len()], &rs[i0..i0 + pc.len()]);
+            if coarse.is_empty() {
+                // Jacobi: a loop over slices, which vectorises.
+                for ((pk, di), ri) in pc.iter_mut().zip(dc).zip(rc) {
+                    *pk = di * ri + beta * *pk;
+                }
+            } else {
+                for (k, pk) in pc.iter_mut().enumerate() {
+                    *pk = coarse.plus(cs, i0 + k, dc[k] * rc[k]) + beta * *pk;
+                }
             }
         });
     }

@@ -422,6 +422,15 @@ impl GlobalCoarse {
         GlobalCoarse { agg, chol, m }
     }
 
+    /// No coarse space over `n` rows (Jacobi's CG).
+    pub fn none(n: usize) -> GlobalCoarse {
+        GlobalCoarse {
+            agg: vec![u32::MAX; n],
+            chol: None,
+            m: 0,
+        }
+    }
+
     /// Number of aggregates (coarse unknowns).
     pub fn len(&self) -> usize {
         self.m
@@ -447,6 +456,9 @@ impl GlobalCoarse {
     /// Fixed-point partial sums per aggregate of the values `rc` of rows i0.. (at most
     /// SUM_CHUNK of them) at `scale`.
     pub fn restrict_chunk_fixed(&self, i0: usize, rc: &[f64], scale: f64) -> Vec<Acc> {
+        if self.m == 0 {
+            return Vec::new();
+        }
         let mut s = vec![Acc::default(); self.m];
         for (k, v) in rc.iter().enumerate() {
             if let Some(g) = self.aggregate_of(i0 + k) {
@@ -458,6 +470,9 @@ impl GlobalCoarse {
 
     /// f64 partial sums per aggregate of the values `rc` of rows i0.., in row order.
     pub fn restrict_chunk_f64(&self, i0: usize, rc: &[f64]) -> Vec<f64> {
+        if self.m == 0 {
+            return Vec::new();
+        }
         let mut s = vec![0.0; self.m];
         for (k, v) in rc.iter().enumerate() {
             if let Some(g) = self.aggregate_of(i0 + k) {
@@ -487,6 +502,28 @@ impl GlobalCoarse {
             }
         }
         s
+    }
+
+    /// v + (P c)_i, or v itself for a row without an aggregate.
+    #[inline(always)]
+    pub fn plus(&self, c: &DVector<f64>, i: usize, v: f64) -> f64 {
+        match self.aggregate_of(i) {
+            Some(g) => v + c[g],
+            None => v,
+        }
+    }
+
+    /// The global f64 sums per aggregate of chunk partials (this rank's in chunk order,
+    /// then reduced over the ranks; nothing to reduce without a coarse space). Collective.
+    pub fn reduce_f64<'a, R: Reduce>(
+        &self,
+        parts: impl Iterator<Item = &'a Vec<f64>>,
+        comm: &R,
+    ) -> DVector<f64> {
+        if self.is_empty() {
+            return DVector::zeros(0);
+        }
+        DVector::from_vec(comm.sum_f64_vec(&self.combine_f64(parts)))
     }
 
     /// s <- A_c^-1 s.
