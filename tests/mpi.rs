@@ -5,7 +5,7 @@ mod common;
 use common::*;
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// The last snapshot of a run, by id: id -> (position, velocity).
@@ -29,7 +29,8 @@ fn compare(case: &str, name: &str, np: usize, steps: u64, dp: f64) {
     compare_with(case, name, np, steps, dp, &[]);
 }
 
-fn compare_with(case: &str, name: &str, np: usize, steps: u64, dp: f64, extra: &[&str]) {
+/// Runs `case` for `steps` steps on 1 rank and on `np` ranks; returns their output folders.
+fn run_pair(case: &str, name: &str, np: usize, steps: u64, extra: &[&str]) -> (PathBuf, PathBuf) {
     let ms = format!("time.max_steps={steps}");
     let mut sets = vec![&ms[..], "time.end=100", "output.interval=0"];
     sets.extend_from_slice(extra);
@@ -40,6 +41,11 @@ fn compare_with(case: &str, name: &str, np: usize, steps: u64, dp: f64, extra: &
     assert!(text.contains(&format!("ranks: {np},")), "{text}");
     assert_eq!(last_stat(&a, "step") as u64, steps);
     assert_eq!(last_stat(&b, "step") as u64, steps);
+    (a, b)
+}
+
+fn compare_with(case: &str, name: &str, np: usize, steps: u64, dp: f64, extra: &[&str]) {
+    let (a, b) = run_pair(case, name, np, steps, extra);
     let (pa, d) = last_state(&a);
     let (pb, _) = last_state(&b);
     assert_eq!(pa.len(), pb.len(), "particle counts differ");
@@ -301,15 +307,7 @@ fn potential_tension_on_two_ranks_matches_one_rank() {
 /// Runs `case` for `steps` steps on 1 rank and on `np` ranks: the same stats.csv to the
 /// last digit and the same positions to the bit.
 fn identical(case: &str, name: &str, np: usize, steps: u64, extra: &[&str]) {
-    let ms = format!("time.max_steps={steps}");
-    let mut sets = vec![&ms[..], "time.end=100", "output.interval=0"];
-    sets.extend_from_slice(extra);
-    let a = out_dir(&format!("{name}_np1"));
-    run_case_np(1, case, &a, &sets);
-    let b = out_dir(&format!("{name}_np{np}"));
-    let text = run_case_np(np, case, &b, &sets);
-    assert!(text.contains(&format!("ranks: {np},")), "{text}");
-    assert_eq!(last_stat(&a, "step") as u64, steps);
+    let (a, b) = run_pair(case, name, np, steps, extra);
     let read = |d: &Path| std::fs::read_to_string(d.join("stats.csv")).expect("stats.csv");
     assert!(
         read(&a) == read(&b),
