@@ -380,7 +380,8 @@ pub struct PressureCfg {
     /// this test; 0.97 is the classic PND criterion of Koshizuka & Oka).
     #[serde(default = "default_beta_density")]
     pub surface_density: f64,
-    /// "jacobi"
+    /// "two_level_additive" (the default: Jacobi plus an exact global coarse solve; the same
+    /// bits on any number of ranks) | "jacobi" | "ssor" | "two_level" (`pressure::precond`).
     #[serde(default = "default_precond")]
     pub preconditioner: String,
     /// Pressure gradient: "pmin" (Koshizuka & Oka, stabilising) | "consistent" (p_i subtracted).
@@ -433,7 +434,7 @@ fn default_beta_density() -> f64 {
     0.0
 }
 fn default_precond() -> String {
-    "jacobi".into()
+    "two_level_additive".into()
 }
 fn default_source() -> String {
     "mixed".into()

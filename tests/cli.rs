@@ -452,8 +452,10 @@ fn blow_up_is_stopped_with_a_diagnosis_and_a_final_snapshot() {
         // With the former wall judgement, under which this run's step collapses (with the
         // default "fluid_side" it goes unstable too, but a particle leaves through the open
         // top first, the error that `particle_leaving_through_an_open_face_is_an_error_naming_it`
-        // covers).
+        // covers). With Jacobi's CG, under which this run was found to collapse its step
+        // (with the default two_level_additive a particle leaves through the open top first).
         &[
+            "pressure.preconditioner=\"jacobi\"",
             "pressure.gradient=\"consistent\"",
             "collision.overlap=0",
             "walls.surface=\"count\"",

@@ -224,12 +224,46 @@ fn laplace_2d_within_5_percent() {
 
 /// Mode-2 oscillation of a 2D droplet (R = 10 d_p): the period of a damped-cosine fit to
 /// the difference of its horizontal and vertical extents, within 10% of Rayleigh/Lamb's
-/// 2 pi / sqrt(6 sigma / (R^3 (rho_in + rho_out))).
+/// 2 pi / sqrt(6 sigma / (R^3 (rho_in + rho_out))), as the median of five runs that differ
+/// only in the CG tolerance (1e-8, the case's, and four tighter ones). One run's period is
+/// chaotic: the runs agree to t = 0.2 s and then part, and single periods spread from -11%
+/// to +15% over these tolerances and the two preconditioners (docs/validation.md,
+/// "Oscillating droplet"), so a single run tests the chaos, not the period.
 #[test]
 fn oscillating_droplet_period_within_10_percent_of_rayleigh() {
-    let out = out_dir("mp_oscillation_2d");
-    run_case("oscillating_2d.toml", &out, &["output.interval=0.005"]);
-    let snaps = snapshots(&out);
+    const TOLERANCES: [&str; 5] = ["1e-8", "3e-9", "1e-9", "3e-10", "1e-10"];
+    let outs: Vec<_> = TOLERANCES
+        .iter()
+        .map(|tol| out_dir(&format!("mp_oscillation_2d_{tol}")))
+        .collect();
+    std::thread::scope(|scope| {
+        for (tol, out) in TOLERANCES.iter().zip(&outs) {
+            scope.spawn(move || {
+                let tol = format!("pressure.tolerance={tol}");
+                run_case("oscillating_2d.toml", out, &["output.interval=0.005", &tol]);
+            });
+        }
+    });
+    let (mut periods, mut reference) = (Vec::new(), 0.0);
+    for out in &outs {
+        let (period, r) = oscillation_period(out);
+        periods.push(period);
+        reference = r;
+    }
+    eprintln!("oscillating droplet: periods {periods:.4?} s at CG tolerances {TOLERANCES:?}");
+    periods.sort_by(f64::total_cmp);
+    let median = periods[periods.len() / 2];
+    eprintln!("oscillating droplet: median period {median:.4} s, Rayleigh {reference:.4} s");
+    assert!(
+        (median / reference - 1.0).abs() < 0.10,
+        "median period {median} s against {reference} s (periods {periods:?})"
+    );
+}
+
+/// The mode-2 period of one run of `oscillating_2d` (damped-cosine fit to the difference
+/// of the water's extents along x and the vertical) and Rayleigh/Lamb's period [s].
+fn oscillation_period(out: &std::path::Path) -> (f64, f64) {
+    let snaps = snapshots(out);
     let mut t = Vec::new();
     let mut a = Vec::new();
     let mut n_water = 0;
@@ -280,10 +314,5 @@ fn oscillating_droplet_period_within_10_percent_of_rayleigh() {
             }
         }
     }
-    let period = 2.0 * std::f64::consts::PI / best.1;
-    eprintln!("oscillating droplet: period {period:.4} s, Rayleigh {reference:.4} s");
-    assert!(
-        (period / reference - 1.0).abs() < 0.10,
-        "period {period} s against {reference} s"
-    );
+    (2.0 * std::f64::consts::PI / best.1, reference)
 }
