@@ -18,6 +18,7 @@ use nalgebra::DVector;
 
 use super::fixed::{self, Acc};
 use super::ppe::CsrMatrix;
+use super::precond::Aggregates;
 use super::skyline::Skyline;
 use crate::comm::Reduce;
 
@@ -308,13 +309,17 @@ fn local_entries_of<const D: usize>(
 /// on every rank.
 #[derive(Debug, Clone, Default)]
 pub struct GlobalCoarse {
-    /// Aggregate of each row; `u32::MAX`: none (left out of the coarse space).
-    agg: Vec<u32>,
+    aggs: Aggregates,
     /// Cholesky factorisation of A_c (aggregates numbered by `profile_order`); None: no
     /// coarse space.
     chol: Option<Skyline>,
-    /// Number of aggregates in the coarse space.
-    m: usize,
+}
+
+impl std::ops::Deref for GlobalCoarse {
+    type Target = Aggregates;
+    fn deref(&self) -> &Aggregates {
+        &self.aggs
+    }
 }
 
 impl GlobalCoarse {
@@ -419,47 +424,27 @@ impl GlobalCoarse {
             None => vec![u32::MAX; n],
         };
         let m = if chol.is_some() { m } else { 0 };
-        GlobalCoarse { agg, chol, m }
+        GlobalCoarse {
+            aggs: Aggregates::new(agg, m),
+            chol,
+        }
     }
 
     /// No coarse space over `n` rows (Jacobi's CG).
     pub fn none(n: usize) -> GlobalCoarse {
         GlobalCoarse {
-            agg: vec![u32::MAX; n],
+            aggs: Aggregates::none(n),
             chol: None,
-            m: 0,
         }
-    }
-
-    /// Number of aggregates (coarse unknowns).
-    pub fn len(&self) -> usize {
-        self.m
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.m == 0
-    }
-
-    /// Aggregate of row i, if it has one.
-    #[inline(always)]
-    pub fn aggregate_of(&self, i: usize) -> Option<usize> {
-        let g = self.agg[i];
-        (g != u32::MAX).then_some(g as usize)
-    }
-
-    /// (P c)_i: the coarse value of row i's aggregate (0 for a row without one).
-    #[inline(always)]
-    pub fn value(&self, c: &DVector<f64>, i: usize) -> f64 {
-        self.aggregate_of(i).map_or(0.0, |g| c[g])
     }
 
     /// Fixed-point partial sums per aggregate of the values `rc` of rows i0.. (at most
     /// SUM_CHUNK of them) at `scale`.
     pub fn restrict_chunk_fixed(&self, i0: usize, rc: &[f64], scale: f64) -> Vec<Acc> {
-        if self.m == 0 {
+        if self.is_empty() {
             return Vec::new();
         }
-        let mut s = vec![Acc::default(); self.m];
+        let mut s = vec![Acc::default(); self.len()];
         for (k, v) in rc.iter().enumerate() {
             if let Some(g) = self.aggregate_of(i0 + k) {
                 s[g].add(v * scale);
@@ -470,10 +455,10 @@ impl GlobalCoarse {
 
     /// f64 partial sums per aggregate of the values `rc` of rows i0.., in row order.
     pub fn restrict_chunk_f64(&self, i0: usize, rc: &[f64]) -> Vec<f64> {
-        if self.m == 0 {
+        if self.is_empty() {
             return Vec::new();
         }
-        let mut s = vec![0.0; self.m];
+        let mut s = vec![0.0; self.len()];
         for (k, v) in rc.iter().enumerate() {
             if let Some(g) = self.aggregate_of(i0 + k) {
                 s[g] += v;
@@ -484,7 +469,7 @@ impl GlobalCoarse {
 
     /// This rank's fixed-point sums per aggregate from chunk partials.
     pub fn combine_fixed<'a>(&self, parts: impl Iterator<Item = &'a Vec<Acc>>) -> Vec<i128> {
-        let mut s = vec![0i128; self.m];
+        let mut s = vec![0i128; self.len()];
         for p in parts {
             for (sg, acc) in s.iter_mut().zip(p) {
                 *sg += acc.value();
@@ -495,7 +480,7 @@ impl GlobalCoarse {
 
     /// This rank's f64 sums per aggregate from chunk partials, in chunk order.
     pub fn combine_f64<'a>(&self, parts: impl Iterator<Item = &'a Vec<f64>>) -> Vec<f64> {
-        let mut s = vec![0.0; self.m];
+        let mut s = vec![0.0; self.len()];
         for p in parts {
             for (sg, v) in s.iter_mut().zip(p) {
                 *sg += v;

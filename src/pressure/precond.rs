@@ -138,16 +138,68 @@ pub struct TwoLevel {
     c: DVector<f64>,
 }
 
+/// The piecewise-constant prolongation P of a coarse space: each row's aggregate. Shared by
+/// the coarse spaces of `two_level` (`Coarse`) and `two_level_additive`
+/// (`coarse::GlobalCoarse`), which reach it through `Deref`.
+#[derive(Debug, Clone, Default)]
+pub struct Aggregates {
+    /// Aggregate of each row; `u32::MAX`: none (left out of the coarse space).
+    agg: Vec<u32>,
+    /// Number of aggregates in the coarse space.
+    m: usize,
+}
+
+impl Aggregates {
+    /// `agg[i]` < `m`, or `u32::MAX` for a row without an aggregate.
+    pub fn new(agg: Vec<u32>, m: usize) -> Aggregates {
+        Aggregates { agg, m }
+    }
+
+    /// No coarse space over `n` rows.
+    pub fn none(n: usize) -> Aggregates {
+        Aggregates {
+            agg: vec![u32::MAX; n],
+            m: 0,
+        }
+    }
+
+    /// Number of aggregates (coarse unknowns).
+    pub fn len(&self) -> usize {
+        self.m
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.m == 0
+    }
+
+    /// Aggregate of row i, if it has one.
+    #[inline(always)]
+    pub fn aggregate_of(&self, i: usize) -> Option<usize> {
+        let g = self.agg[i];
+        (g != u32::MAX).then_some(g as usize)
+    }
+
+    /// (P c)_i: the coarse value of row i's aggregate (0 for a row without one).
+    #[inline(always)]
+    pub fn value(&self, c: &DVector<f64>, i: usize) -> f64 {
+        self.aggregate_of(i).map_or(0.0, |g| c[g])
+    }
+}
+
 /// The coarse space of the `two_level` preconditioner: aggregates of one rank's rows and
 /// the Cholesky factorisation of A_c = P^T A P.
 #[derive(Debug, Clone)]
 pub struct Coarse {
-    /// Aggregate of each row; `u32::MAX`: none (left out of the coarse space).
-    agg: Vec<u32>,
+    aggs: Aggregates,
     /// Cholesky factorisation of A_c; None: no coarse space.
     chol: Option<Cholesky<f64, Dyn>>,
-    /// Number of aggregates in the coarse space.
-    m: usize,
+}
+
+impl std::ops::Deref for Coarse {
+    type Target = Aggregates;
+    fn deref(&self) -> &Aggregates {
+        &self.aggs
+    }
 }
 
 impl Coarse {
@@ -191,23 +243,10 @@ impl Coarse {
             agg.iter_mut().for_each(|g| *g = u32::MAX);
             m = 0;
         }
-        Coarse { agg, chol, m }
-    }
-
-    /// Number of aggregates (coarse unknowns).
-    pub fn len(&self) -> usize {
-        self.m
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.m == 0
-    }
-
-    /// Aggregate of row i, if it has one.
-    #[inline(always)]
-    pub fn aggregate_of(&self, i: usize) -> Option<usize> {
-        let g = self.agg[i];
-        (g != u32::MAX).then_some(g as usize)
+        Coarse {
+            aggs: Aggregates::new(agg, m),
+            chol,
+        }
     }
 
     /// Adds row i's value v to its aggregate's entry of `s` (P^T applied row by row).
@@ -231,12 +270,6 @@ impl Coarse {
         if let Some(ch) = self.chol.as_ref() {
             ch.solve_mut(s);
         }
-    }
-
-    /// (P c)_i: the coarse value of row i's aggregate (0 for a row without one).
-    #[inline(always)]
-    pub fn value(&self, c: &DVector<f64>, i: usize) -> f64 {
-        self.aggregate_of(i).map_or(0.0, |g| c[g])
     }
 }
 
