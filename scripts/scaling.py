@@ -47,9 +47,10 @@ def point(args, series, ranks, threads, dp):
     for r in range(args.repeats):
         out = os.path.join(args.out, f"{series}_r{ranks}_t{threads}_{r}")
         if series == "weak":
-            s = run(out, ranks, threads, dp, args.steps, WEAK_CASE, weak_sets(ranks))
+            s = run(out, ranks, threads, dp, args.steps, WEAK_CASE,
+                    list(weak_sets(ranks)) + args.set)
         else:
-            s = run(out, ranks, threads, dp, args.steps)
+            s = run(out, ranks, threads, dp, args.steps, sets=args.set)
         step_s = s["us_per_particle_step"]["total"] * 1e-6 * s["particles"]
         pr = s.get("per_rank", [])
         rows.append({
@@ -83,6 +84,8 @@ def main():
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default="out/scaling")
+    ap.add_argument("--set", action="append", default=[],
+                    help="KEY=VALUE passed to every run (repeatable)")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     print(f"cores: {os.cpu_count()}, steps per run: {a.steps}, repeats: {a.repeats}")
