@@ -324,6 +324,8 @@ pub struct RankFigures {
     pub migration_seconds: f64,
     pub reduction_seconds: f64,
     pub reductions_per_step: f64,
+    /// Seconds building the coarse space of `two_level_additive` (part of the CG phase).
+    pub coarse_seconds: f64,
     /// This rank's load (the sum of `Simulation::work`) over the mean.
     pub load_ratio: f64,
 }
@@ -414,6 +416,8 @@ pub struct Simulation<const D: usize> {
     cg_iter_max: usize,
     cg_matvec_s: f64,
     cg_matvec_bytes: f64,
+    /// Seconds building the additive preconditioner's coarse space (within the CG phase).
+    cg_coarse_s: f64,
     last_cg: (usize, f64),
     last_dt: f64,
     /// Copy the owned positions at this step's neighbour search (a checkpoint follows).
@@ -659,6 +663,7 @@ impl<const D: usize> Simulation<D> {
             cg_iter_max: 0,
             cg_matvec_s: 0.0,
             cg_matvec_bytes: 0.0,
+            cg_coarse_s: 0.0,
             last_cg: (0, 0.0),
             last_dt: 0.0,
             keep_search: false,
@@ -1388,6 +1393,7 @@ impl<const D: usize> Simulation<D> {
         self.cg_iter_max = self.cg_iter_max.max(st.iterations);
         self.cg_matvec_s += st.matvec_seconds;
         self.cg_matvec_bytes += st.matvec_bytes;
+        self.cg_coarse_s += st.coarse_seconds;
         self.last_cg = (st.iterations, st.residual);
         if !st.converged {
             return Err(SimError::CgNotConverged {
@@ -2330,6 +2336,7 @@ impl<const D: usize> Simulation<D> {
             self.timers.seconds(Phase::Migration),
             c.reduction_seconds,
             c.reductions as f64 / steps,
+            self.cg_coarse_s,
         ];
         let gathered: Vec<Vec<f64>> = mine.iter().map(|&v| comm.all_gather_f64(v)).collect();
         let per_rank = (0..comm.size())
@@ -2343,6 +2350,7 @@ impl<const D: usize> Simulation<D> {
                 migration_seconds: gathered[5][r],
                 reduction_seconds: gathered[6][r],
                 reductions_per_step: gathered[7][r],
+                coarse_seconds: gathered[8][r],
                 load_ratio: if mean_load > 0.0 {
                     loads[r] / mean_load
                 } else {
@@ -2439,6 +2447,13 @@ impl Summary {
             "CG iterations: mean {:.1}, max {}; matrix-vector product {:.2} GB/s",
             self.cg_mean_iterations, self.cg_max_iterations, self.cg_matvec_gbytes_per_s
         );
+        if let Some(r0) = self.per_rank.first().filter(|r| r.coarse_seconds > 0.0) {
+            println!(
+                "CG coarse set-up (two_level_additive, within the CG phase): {:.3} us per \
+                 particle-step on rank 0",
+                r0.coarse_seconds * 1e6 / (self.particles.max(1) as f64 * self.steps.max(1) as f64)
+            );
+        }
         println!("time per particle-step by phase [us]:");
         for ph in PHASES {
             let v = self
@@ -2476,7 +2491,7 @@ impl Summary {
         if self.ranks > 1 {
             println!("per rank ({} rebalances):", self.rebalances);
             println!(
-                "  {:>4} {:>10} {:>9} {:>11} {:>12} {:>8} {:>10} {:>10} {:>9} {:>6}",
+                "  {:>4} {:>10} {:>9} {:>11} {:>12} {:>8} {:>10} {:>10} {:>9} {:>8} {:>6}",
                 "rank",
                 "owned",
                 "ghosts",
@@ -2486,11 +2501,12 @@ impl Summary {
                 "migrate s",
                 "reduce s",
                 "reduce/st",
+                "coarse s",
                 "load"
             );
             for r in &self.per_rank {
                 println!(
-                    "  {:>4} {:>10} {:>9} {:>11.0} {:>12.0} {:>8.3} {:>10.3} {:>10.3} {:>9.1} {:>6.3}",
+                    "  {:>4} {:>10} {:>9} {:>11.0} {:>12.0} {:>8.3} {:>10.3} {:>10.3} {:>9.1} {:>8.3} {:>6.3}",
                     r.rank,
                     r.owned,
                     r.ghosts,
@@ -2500,6 +2516,7 @@ impl Summary {
                     r.migration_seconds,
                     r.reduction_seconds,
                     r.reductions_per_step,
+                    r.coarse_seconds,
                     r.load_ratio
                 );
             }

@@ -26,6 +26,9 @@ pub struct CgStats {
     pub matvec_bytes: f64,
     /// Seconds spent refreshing ghost entries before the products.
     pub refresh_seconds: f64,
+    /// Seconds spent building the coarse space of `two_level_additive` (its entries'
+    /// gather, merge and factorisation: the part replicated on every rank).
+    pub coarse_seconds: f64,
 }
 
 impl CgStats {
@@ -223,10 +226,12 @@ fn solve_fused<R: Reduce>(
     ws.q.resize(n, 0.0);
     ws.inv_d.clear();
     ws.inv_d.extend(a.diag.iter().map(|d| 1.0 / d));
+    let t_coarse = std::time::Instant::now();
     let coarse = match boxes {
         Some(bx) => GlobalCoarse::new(a, bx, n_bound, comm, n_ext, &mut refresh),
         None => GlobalCoarse::none(n),
     };
+    st.coarse_seconds = t_coarse.elapsed().as_secs_f64();
     let CgWork { r, p, q, inv_d, .. } = ws;
     let inv_d: &[f64] = inv_d;
     // The bound of |r_i| from that of r_i^2 (rounded down at most by an ulp or two).
