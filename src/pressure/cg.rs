@@ -26,8 +26,9 @@ pub struct CgStats {
     pub matvec_bytes: f64,
     /// Seconds spent refreshing ghost entries before the products.
     pub refresh_seconds: f64,
-    /// Seconds spent building the coarse space of `two_level_additive` (its entries'
-    /// gather, merge and factorisation: the part replicated on every rank).
+    /// Seconds spent building the coarse space of `two_level_additive`: the rank-local sums
+    /// of A_c's entries, then their gather, merge and factorisation (replicated on every
+    /// rank).
     pub coarse_seconds: f64,
 }
 
