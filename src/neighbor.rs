@@ -55,6 +55,9 @@ pub struct CellGrid<const D: usize> {
     /// Particles of cell c are `sorted[start[c]..start[c + 1]]`.
     start: Vec<u32>,
     sorted: Vec<u32>,
+    /// `pos[sorted[k]]`: the positions in cell order, so that a search streams through
+    /// the candidates of a cell range instead of gathering them by index.
+    sorted_pos: Vec<Vector<D>>,
     cell_of: Vec<u32>,
 }
 
@@ -90,6 +93,7 @@ impl<const D: usize> CellGrid<D> {
             dims,
             start: vec![0; ncell + 1],
             sorted: vec![0; pos.len()],
+            sorted_pos: Vec::new(),
             cell_of: vec![0; pos.len()],
         };
         grid.cell_of = pos.par_iter().map(|p| grid.cell_index(p)).collect();
@@ -110,6 +114,7 @@ impl<const D: usize> CellGrid<D> {
                 grid.sorted[a..b].sort_by_key(|&j| ids[j as usize]);
             }
         }
+        grid.sorted_pos = grid.sorted.par_iter().map(|&j| pos[j as usize]).collect();
         grid
     }
 
@@ -136,6 +141,29 @@ impl<const D: usize> CellGrid<D> {
     /// Calls `f(j)` for every particle j in the cells adjacent to the cell of point `p`.
     #[inline(always)]
     pub fn for_each_candidate(&self, p: &Vector<D>, mut f: impl FnMut(u32)) {
+        self.for_each_range(p, |s, e| {
+            for &j in &self.sorted[s..e] {
+                f(j);
+            }
+        });
+    }
+
+    /// Calls `f(j, r_j)` for every particle j in the cells adjacent to the cell of point
+    /// `p`, in the order of `for_each_candidate`, reading the positions from the grid's
+    /// cell-ordered copy.
+    #[inline(always)]
+    pub fn for_each_candidate_pos(&self, p: &Vector<D>, mut f: impl FnMut(u32, &Vector<D>)) {
+        self.for_each_range(p, |s, e| {
+            for (&j, q) in self.sorted[s..e].iter().zip(&self.sorted_pos[s..e]) {
+                f(j, q);
+            }
+        });
+    }
+
+    /// Calls `f(s, e)` for each contiguous range `sorted[s..e]` of the cells adjacent to
+    /// the cell of point `p`.
+    #[inline(always)]
+    fn for_each_range(&self, p: &Vector<D>, mut f: impl FnMut(usize, usize)) {
         let c = self.coords(p);
         let mut lo = [0usize; D];
         let mut hi = [0usize; D];
@@ -154,9 +182,7 @@ impl<const D: usize> CellGrid<D> {
             base *= self.dims[0];
             let s = self.start[base + lo[0]] as usize;
             let e = self.start[base + hi[0] + 1] as usize;
-            for &j in &self.sorted[s..e] {
-                f(j);
-            }
+            f(s, e);
             let mut k = 1;
             loop {
                 if k == D {
@@ -210,8 +236,8 @@ pub fn build_list<const D: usize>(
                     counts.push(0);
                     continue;
                 }
-                grid.for_each_candidate(&pi, |j| {
-                    if j as usize != i && (pos[j as usize] - pi).norm_squared() < r2 {
+                grid.for_each_candidate_pos(&pi, |j, q| {
+                    if j as usize != i && (q - pi).norm_squared() < r2 {
                         idx.push(j);
                     }
                 });
