@@ -229,8 +229,7 @@ pub fn build_list<const D: usize>(
             let hi = (lo + CHUNK).min(n_owned);
             let mut counts = Vec::with_capacity(hi - lo);
             let mut idx = Vec::with_capacity((hi - lo) * 64);
-            for i in lo..hi {
-                let pi = pos[i];
+            for (i, &pi) in pos.iter().enumerate().take(hi).skip(lo) {
                 let before = idx.len();
                 if !needs_row(i) {
                     counts.push(0);

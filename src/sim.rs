@@ -381,7 +381,6 @@ pub struct Simulation<const D: usize> {
     count: Vec<u32>,
     div: Vec<f64>,
     surface: Vec<bool>,
-    phat: Vec<f64>,
     scratch: Vec<Vector<D>>,
     /// Collision displacements.
     scratch_dx: Vec<Vector<D>>,
@@ -635,7 +634,6 @@ impl<const D: usize> Simulation<D> {
             count: vec![0; n],
             div: vec![0.0; n],
             surface: vec![false; n],
-            phat: vec![0.0; n],
             scratch: vec![Vector::<D>::zeros(); n],
             scratch_dx: vec![Vector::<D>::zeros(); n],
             list: NeighborList::default(),
@@ -740,7 +738,6 @@ impl<const D: usize> Simulation<D> {
         self.count.resize(n, 0);
         self.div.resize(n, 0.0);
         self.surface.resize(n, false);
-        self.phat.resize(n, 0.0);
         self.scratch.resize(n, Vector::<D>::zeros());
         self.scratch_dx.resize(n, Vector::<D>::zeros());
         // Each owned dummy's partner, among the local (owned or ghost) walls; of several
@@ -1424,19 +1421,14 @@ impl<const D: usize> Simulation<D> {
                 n0: self.consts.n0,
                 re,
             };
-            self.phat[..n_owned]
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(MIN_LEN)
-                .for_each(|(i, ph)| *ph = grad.phat(i, pos, pres, fluid, list));
-            let (phat, surface) = (&self.phat, &self.surface);
+            let surface = &self.surface;
             self.scratch[..n_owned]
                 .par_iter_mut()
                 .enumerate()
                 .with_min_len(MIN_LEN)
                 .for_each(|(i, du)| {
                     *du = if kind[i] == Kind::Fluid {
-                        grad.velocity_change(dt, i, pos, pres, rho, kind, surface, phat, list)
+                        grad.velocity_change(dt, i, pos, pres, rho, kind, fluid, surface, list)
                     } else {
                         Vector::<D>::zeros()
                     };

@@ -56,39 +56,13 @@ pub struct PressureGradient {
 }
 
 impl PressureGradient {
-    /// phat_i: the minimum pressure over i and its neighbours of its own phase (walls
-    /// and dummies included) (`Pmin`), or p_i. Other fluids are left out: across a
-    /// gas/liquid interface the minimum would come from the other phase and push the light
-    /// one with a force of order rho_liquid g d_p / rho_gas.
-    #[inline(always)]
-    pub fn phat<const D: usize>(
-        &self,
-        i: usize,
-        pos: &[Vector<D>],
-        pres: &[f64],
-        fluid: &[i32],
-        list: &NeighborList,
-    ) -> f64 {
-        let mut m = pres[i];
-        if self.scheme == GradientScheme::Pmin {
-            let pi = pos[i];
-            let fi = fluid[i];
-            for &j in list.of(i) {
-                let j = j as usize;
-                if pres[j] < m
-                    && (fluid[j] == fi || fluid[j] < 0)
-                    && (pos[j] - pi).norm_squared() < self.re * self.re
-                {
-                    m = pres[j];
-                }
-            }
-        }
-        m
-    }
-
     /// Velocity change -dt grad(p)_i / rho_i of particle i, with beta_ij = 2 / (rho_i + rho_j):
     /// -(dt/n0) [C_i sum_j beta_ij (p_j - p_i) r_ij w_ij / r^2
     ///          + d (p_i - phat_i) / rho_i sum_j r_ij w_ij / r^2].
+    /// phat_i is found in the same pass over the neighbours: the minimum pressure over i and
+    /// its neighbours of its own phase (walls and dummies included) (`Pmin`), or p_i. Other
+    /// fluids are left out: across a gas/liquid interface the minimum would come from the
+    /// other phase and push the light one with a force of order rho_liquid g d_p / rho_gas.
     /// The stabilising part takes 1 / rho_i, not beta_ij: with beta_ij it would carry a
     /// spurious force (p_i - phat_i) grad(beta), about 1000x larger on gas next to liquid.
     /// C_i is the correction matrix of Khayyer & Gotoh (2011), [(1/n0) sum w r r^T / r^2]^-1,
@@ -116,12 +90,16 @@ impl PressureGradient {
         pres: &[f64],
         rho: &[f64],
         kind: &[Kind],
+        fluid: &[i32],
         surface: &[bool],
-        phat: &[f64],
         list: &NeighborList,
     ) -> Vector<D> {
         let re = self.re;
+        let re2 = re * re;
         let d_f = D as f64;
+        let pmin = self.scheme == GradientScheme::Pmin;
+        let (pi, fi) = (pos[i], fluid[i]);
+        let mut phat = pres[i];
         let mut a = Vector::<D>::zeros();
         let mut a_stab = Vector::<D>::zeros();
         let mut m = Matrix::<D>::zeros();
@@ -129,10 +107,18 @@ impl PressureGradient {
         // 1 / rho_i, written as beta_ii so that one fluid gives the single-phase operator
         // bit for bit.
         let beta_ii = 2.0 / (rho[i] + rho[i]);
-        list.for_each_within(i, pos, re, |j, rij, r2, w| {
-            if self.skip_surface_walls && kind[j] == Kind::Wall && surface[j] {
-                return;
+        for &j in list.of(i) {
+            let j = j as usize;
+            let rij = pos[j] - pi;
+            let r2 = rij.norm_squared();
+            if pmin && pres[j] < phat && (fluid[j] == fi || fluid[j] < 0) && r2 < re2 {
+                phat = pres[j];
             }
+            let r = r2.sqrt();
+            if r >= re || (self.skip_surface_walls && kind[j] == Kind::Wall && surface[j]) {
+                continue;
+            }
+            let w = re / r - 1.0;
             let beta = super::beta(rho[i], rho[j], false, kind[j] == Kind::Wall);
             let f = beta * w / r2;
             a += rij * (f * (pres[j] - pres[i]));
@@ -141,7 +127,7 @@ impl PressureGradient {
                 m += rij * rij.transpose() * (w / r2);
                 near_surface |= surface[j];
             }
-        });
+        }
         let on_surface = self.surface_correction && surface[i];
         let bound = if on_surface { 3.0 * d_f } else { 2.0 * d_f };
         let c = if self.correction && (!near_surface || on_surface) {
@@ -152,7 +138,7 @@ impl PressureGradient {
         } else {
             Matrix::<D>::identity() * d_f
         };
-        (c * a + a_stab * ((pres[i] - phat[i]) * d_f)) * (-dt / self.n0)
+        (c * a + a_stab * ((pres[i] - phat) * d_f)) * (-dt / self.n0)
     }
 }
 
@@ -193,8 +179,8 @@ mod tests {
             n0: LatticeConstants::compute::<2>(Lattice::Hex, dp, re).n0,
             re,
         };
-        let (rhos, kind) = (vec![rho; n], vec![Kind::Fluid; n]);
-        let dv = grad.velocity_change(dt, i, &pos, &pres, &rhos, &kind, &surface, &pres, &list);
+        let (rhos, kind, fluid) = (vec![rho; n], vec![Kind::Fluid; n], vec![0; n]);
+        let dv = grad.velocity_change(dt, i, &pos, &pres, &rhos, &kind, &fluid, &surface, &list);
         assert!(
             dv.x.abs() < 1e-9 * g * dt,
             "no sideways push at the centre: {}",
