@@ -163,7 +163,7 @@ impl<const D: usize> CellGrid<D> {
     /// Calls `f(s, e)` for each contiguous range `sorted[s..e]` of the cells adjacent to
     /// the cell of point `p`.
     #[inline(always)]
-    fn for_each_range(&self, p: &Vector<D>, mut f: impl FnMut(usize, usize)) {
+    pub fn for_each_range(&self, p: &Vector<D>, mut f: impl FnMut(usize, usize)) {
         let c = self.coords(p);
         let mut lo = [0usize; D];
         let mut hi = [0usize; D];
@@ -235,12 +235,18 @@ pub fn build_list<const D: usize>(
                     counts.push(0);
                     continue;
                 }
+                // Branch-free: every candidate is written, and the end advances past the
+                // ones within the radius only (about one candidate in seven is kept).
+                let mut ncand = 0;
+                grid.for_each_range(&pi, |s, e| ncand += e - s);
+                idx.resize(before + ncand, 0);
+                let mut end = before;
                 grid.for_each_candidate_pos(&pi, |j, q| {
-                    if j as usize != i && (q - pi).norm_squared() < r2 {
-                        idx.push(j);
-                    }
+                    idx[end] = j;
+                    end += usize::from(j as usize != i && (q - pi).norm_squared() < r2);
                 });
-                counts.push((idx.len() - before) as u32);
+                idx.truncate(end);
+                counts.push((end - before) as u32);
             }
             (counts, idx)
         })
