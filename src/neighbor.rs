@@ -198,6 +198,60 @@ impl<const D: usize> CellGrid<D> {
         }
     }
 
+    /// Per cell: whether it holds a particle with `pred(j)` (owned or ghost).
+    pub fn cells_with(&self, pred: impl Fn(usize) -> bool + Sync) -> Vec<bool> {
+        (0..self.start.len() - 1)
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|c| {
+                let (a, b) = (self.start[c] as usize, self.start[c + 1] as usize);
+                self.sorted[a..b].iter().any(|&j| pred(j as usize))
+            })
+            .collect()
+    }
+
+    /// Whether any cell adjacent to the cell of point `p` is flagged in `flags` (from
+    /// `cells_with`). None flagged means no flagged particle within one cell edge of `p`.
+    pub fn near_flagged(&self, p: &Vector<D>, flags: &[bool]) -> bool {
+        let mut any = false;
+        self.for_each_cell(p, |c| any |= flags[c]);
+        any
+    }
+
+    /// Calls `f(c)` for every cell c adjacent to the cell of point `p`.
+    fn for_each_cell(&self, p: &Vector<D>, mut f: impl FnMut(usize)) {
+        let c = self.coords(p);
+        let mut lo = [0usize; D];
+        let mut hi = [0usize; D];
+        for k in 0..D {
+            lo[k] = c[k].saturating_sub(1);
+            hi[k] = (c[k] + 1).min(self.dims[k] - 1);
+        }
+        let mut idx = lo;
+        loop {
+            let mut base = 0usize;
+            for k in (1..D).rev() {
+                base = base * self.dims[k] + idx[k];
+            }
+            base *= self.dims[0];
+            for x in lo[0]..=hi[0] {
+                f(base + x);
+            }
+            let mut k = 1;
+            loop {
+                if k == D {
+                    return;
+                }
+                idx[k] += 1;
+                if idx[k] <= hi[k] {
+                    break;
+                }
+                idx[k] = lo[k];
+                k += 1;
+            }
+        }
+    }
+
     /// A permutation of the first `n` particles that orders them by cell (for locality).
     pub fn cell_order(&self, n: usize) -> Vec<usize> {
         self.sorted
@@ -303,5 +357,20 @@ mod tests {
         let mut o = order.clone();
         o.sort();
         assert_eq!(o, (0..500).collect::<Vec<_>>());
+        // Flag one particle in forty: a point with no flagged cell next to its own has no
+        // flagged particle within r, and one with a flagged particle within r is near.
+        let flagged = |j: usize| j % 40 == 3;
+        let flags = grid.cells_with(flagged);
+        let (mut near, mut far) = (0, 0);
+        for i in 0..pos.len() {
+            let close = (0..pos.len()).any(|j| flagged(j) && (pos[j] - pos[i]).norm() < r);
+            if grid.near_flagged(&pos[i], &flags) {
+                near += 1;
+            } else {
+                assert!(!close, "particle {i} has a flagged particle within r");
+                far += 1;
+            }
+        }
+        assert!(near > 0 && far > 0, "near {near}, far {far}");
     }
 }

@@ -989,14 +989,29 @@ impl<const D: usize> Simulation<D> {
     fn search(&mut self) {
         let grid = CellGrid::build(&self.p.pos, &self.p.id, self.re);
         // Dummy particles need no neighbours of their own: they only serve as neighbours.
-        let kind = &self.p.kind;
+        // Nor does a dry wall particle where the free surface is judged by the walls' fluid
+        // side: with no fluid particle in its neighbour cells (none within r_e) it is
+        // free-surface (p = 0): its fluid count, zero, is below `surface_beta` (> 0, checked
+        // by the case) times the part of N0 that its walls and dummies leave, which is not
+        // empty next to the dry inside of the domain. No kernel reads anything else from
+        // its row: its number density enters no PPE row, its divergence is zero and its
+        // smoothed density is its own. So it gets an empty row, the same run bit for bit
+        // (checked on the dam breaks and tanks), and the dry walls of a dam break cost no
+        // search.
+        let (pos, kind) = (&self.p.pos, &self.p.kind);
+        let wet = (self.free_surface && self.case.walls.surface == WallSurface::FluidSide)
+            .then(|| grid.cells_with(|j| kind[j] == Kind::Fluid));
         build_list(
-            &self.p.pos,
+            pos,
             self.p.n_owned,
             self.re,
             &grid,
             &mut self.list,
-            |i| kind[i] != Kind::Dummy,
+            |i| match (kind[i], &wet) {
+                (Kind::Dummy, _) => false,
+                (Kind::Wall, Some(wet)) => grid.near_flagged(&pos[i], wet),
+                _ => true,
+            },
         );
     }
 
