@@ -45,6 +45,14 @@ impl NeighborList {
     }
 }
 
+/// `x.floor() as i64` (saturating, NaN to 0) without the call to libm's floor that the
+/// baseline x86-64 target makes of it: the truncation, one lower where it rounded up.
+#[inline(always)]
+pub fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t.saturating_sub(i64::from(t as f64 > x))
+}
+
 /// A uniform grid of cubic cells of edge `cell` over the bounding box of the particles.
 #[derive(Debug, Clone)]
 pub struct CellGrid<const D: usize> {
@@ -73,7 +81,7 @@ impl<const D: usize> CellGrid<D> {
         let mut hi = [i64::MIN; D];
         for p in pos {
             for k in 0..D {
-                let c = (p[k] * inv_cell).floor() as i64;
+                let c = floor_i64(p[k] * inv_cell);
                 lo[k] = lo[k].min(c);
                 hi[k] = hi[k].max(c);
             }
@@ -122,7 +130,7 @@ impl<const D: usize> CellGrid<D> {
     fn coords(&self, p: &Vector<D>) -> [usize; D] {
         let mut c = [0usize; D];
         for k in 0..D {
-            let x = (p[k] * self.inv_cell).floor() as i64 - self.origin[k];
+            let x = floor_i64(p[k] * self.inv_cell) - self.origin[k];
             c[k] = (x.max(0) as usize).min(self.dims[k] - 1);
         }
         c
@@ -325,6 +333,31 @@ pub fn build_list<const D: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_matches_libm() {
+        for x in [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.999,
+            -2.999,
+            1e15 + 0.5,
+            -1e15 - 0.5,
+            1e300,
+            -1e300,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            4.5e18,
+            -9.3e18,
+        ] {
+            assert_eq!(floor_i64(x), x.floor() as i64, "x = {x}");
+        }
+    }
 
     #[test]
     fn matches_brute_force() {

@@ -71,7 +71,7 @@ impl Boxes {
             if periodic.get(k).copied().unwrap_or(false) {
                 rel = rel.rem_euclid(hi[k] - lo[k]);
             }
-            let c = (rel / side).floor().clamp(0.0, AXIS_MASK as f64) as u64;
+            let c = crate::neighbor::floor_i64(rel / side).clamp(0, AXIS_MASK as i64) as u64;
             key |= c << (AXIS_BITS * k as u32);
         }
         key
