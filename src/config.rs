@@ -291,6 +291,22 @@ pub struct Walls {
     /// fluid's pressure gradient (docs/case-format.md).
     #[serde(default)]
     pub surface: WallSurface,
+    /// The density a wall particle takes in the pair coefficient beta = 2 / (rho_i + rho_w)
+    /// of the PPE and the pressure gradient with a fluid neighbour (docs/case-format.md).
+    #[serde(default)]
+    pub pair_density: WallPairDensity,
+}
+
+/// The density of a wall particle in its pair coefficient (`walls.pair_density`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallPairDensity {
+    /// The fluid neighbour's own: beta = 1 / rho_fluid with every fluid.
+    #[default]
+    Fluid,
+    /// One density per wall particle, the harmonic mean of its fluid neighbours' densities
+    /// weighted by w_ij (the mean of the mobility 1 / rho), recomputed every step.
+    Harmonic,
 }
 
 /// The free-surface judgement of wall particles (`walls.surface`).

@@ -11,7 +11,9 @@
 //! differ: the pairwise PPE coefficient 2 / (rho_i + rho_j) between a gas particle and a
 //! wall of the first fluid's density would be 1000x too small, the wall would not hold the
 //! gas back, and gas particles pass through walls (seen on bubble_water). A particle
-//! without fluid neighbours keeps rho0.
+//! without fluid neighbours keeps rho0. With `walls.pair_density = "harmonic"` a wall
+//! particle takes the harmonic mean instead (`harmonic_density`), and it is then the
+//! wall's density in the pair coefficient too.
 
 use crate::config::Case;
 use crate::neighbor::NeighborList;
@@ -131,6 +133,43 @@ pub fn smoothed_density<const D: usize>(
     }
 }
 
+/// The harmonic mean of the densities `rho0` of the fluid neighbours of wall particle i,
+/// weighted by w_ij (`walls.pair_density = "harmonic"`): sum w / sum (w / rho0_j), exactly
+/// the fluid's density where every fluid neighbour is of one fluid, rho0[i] where there is
+/// none. It averages the mobility 1 / rho that the pair coefficient carries, so a wall at a
+/// gas/liquid contact line is near the gas's density (one gas neighbour in ten by weight
+/// gives about ten times the gas's) and holds the gas back, where the arithmetic mean would
+/// be near the liquid's and let the gas through.
+#[inline(always)]
+pub fn harmonic_density<const D: usize>(
+    i: usize,
+    pos: &[Vector<D>],
+    kind: &[Kind],
+    rho0: &[f64],
+    list: &NeighborList,
+    re: f64,
+) -> f64 {
+    let (mut first, mut same) = (f64::NAN, true);
+    let (mut num, mut den) = (0.0, 0.0);
+    list.for_each_within(i, pos, re, |j, _, _, w| {
+        if kind[j] == Kind::Fluid {
+            if first.is_nan() {
+                first = rho0[j];
+            }
+            same &= rho0[j] == first;
+            num += w;
+            den += w / rho0[j];
+        }
+    });
+    if first.is_nan() {
+        rho0[i]
+    } else if same {
+        first
+    } else {
+        num / den
+    }
+}
+
 /// Interface judgement of seed eq. 11 for the interface-area statistics (seed eq. 16):
 /// fluid particle i is on the interface of its fluid with fluid b when it has fewer than
 /// `beta_count` neighbours of its own phase (walls and dummies count as its own phase) and
@@ -199,5 +238,64 @@ mod tests {
                 assert!(r > 1.18 && r < 997.0, "interface particle at {x:?}: {r}");
             }
         }
+    }
+
+    /// A column of wall particles at x = 0 beside a hex patch, water below y = 0 and air
+    /// above: a wall takes exactly the one fluid's density where it has one, its own where
+    /// it has none, and at the contact line lies between the two, far nearer the gas than
+    /// the arithmetic smoothing.
+    #[test]
+    fn harmonic_wall_density_is_exact_in_one_fluid_and_near_the_gas_at_a_contact_line() {
+        let dp = 0.001;
+        let re = 2.1 * dp;
+        let mut pos =
+            Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[0.0005, -0.01], &[0.01, 0.01]);
+        let nf = pos.len();
+        for k in -9..=9 {
+            pos.push(Vector::<2>::new(-0.0005, k as f64 * dp));
+        }
+        pos.push(Vector::<2>::new(-0.0005, 0.1)); // far from any fluid
+        let kind: Vec<Kind> = (0..pos.len())
+            .map(|i| if i < nf { Kind::Fluid } else { Kind::Wall })
+            .collect();
+        let rho0: Vec<f64> = pos
+            .iter()
+            .enumerate()
+            .map(|(i, x)| match (i < nf, x[1] < 0.0) {
+                (false, _) => 500.0,
+                (true, true) => 997.0,
+                (true, false) => 1.18,
+            })
+            .collect();
+        let ids: Vec<u64> = (0..pos.len() as u64).collect();
+        let grid = CellGrid::build(&pos, &ids, re);
+        let mut list = NeighborList::default();
+        build_list(&pos, pos.len(), re, &grid, &mut list, |_| true);
+        let mut mixed = 0;
+        for i in nf..pos.len() {
+            let y = pos[i][1];
+            let h = harmonic_density(i, &pos, &kind, &rho0, &list, re);
+            let a = smoothed_density(i, &pos, &kind, &rho0, &list, re);
+            if y > 0.05 {
+                assert_eq!(h, 500.0, "wall without fluid neighbours");
+            } else if y < -re {
+                assert_eq!(h, 997.0, "wall in the water at y = {y}");
+            } else if y > re {
+                assert_eq!(h, 1.18, "wall in the air at y = {y}");
+            } else if h != 997.0 && h != 1.18 {
+                mixed += 1;
+                assert!(h > 1.18 && h < 997.0, "contact line y = {y}: {h}");
+                assert!(h < a, "contact line y = {y}: harmonic {h}, arithmetic {a}");
+                if y.abs() < 0.5 * dp {
+                    // About half of each by weight: the arithmetic mean is near half the
+                    // water's, the harmonic one about twice the air's.
+                    assert!(
+                        h < 10.0 * 1.18 && a > 100.0,
+                        "y = {y}: harmonic {h}, arithmetic {a}"
+                    );
+                }
+            }
+        }
+        assert!(mixed >= 2, "{mixed} walls at the contact line");
     }
 }

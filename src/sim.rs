@@ -10,13 +10,13 @@ use rayon::prelude::*;
 use crate::checkpoint::Checkpoint;
 use crate::collision::Collision;
 use crate::comm::{Comm, Reduce};
-use crate::config::{axis_names, Case, Face, WallSurface};
+use crate::config::{axis_names, Case, Face, WallPairDensity, WallSurface};
 use crate::csf::{surface_energies, Csf};
 use crate::decomp::{Slabs, DUMMY_LOAD};
 use crate::error::SimError;
 use crate::halo::{migrate, Halo, Periodic};
 use crate::lattice::{Lattice, LatticeConstants};
-use crate::multiphase::{interface_counts, smoothed_density, Phases};
+use crate::multiphase::{harmonic_density, interface_counts, smoothed_density, Phases};
 use crate::neighbor::{build_list, CellGrid, NeighborList};
 use crate::output::{prepare_dir, CheckpointExtra, Output, SnapshotData};
 use crate::particles::{Kind, Particles, NO_PARTNER};
@@ -167,6 +167,20 @@ impl CaseReport {
                      surface judged, walls.suction = false)"
                 }
             );
+            if case.fluids.len() > 1 {
+                println!(
+                    "walls: density in the pair coefficient: {}",
+                    match case.walls.pair_density {
+                        crate::config::WallPairDensity::Fluid => {
+                            "each fluid neighbour's own (walls.pair_density = \"fluid\")"
+                        }
+                        crate::config::WallPairDensity::Harmonic => {
+                            "the harmonic mean of the wall's fluid neighbours' \
+                             (walls.pair_density = \"harmonic\")"
+                        }
+                    }
+                );
+            }
         }
         let on = |b: bool| if b { "on" } else { "off" };
         println!(
@@ -783,6 +797,7 @@ impl<const D: usize> Simulation<D> {
             return;
         }
         let fluids_too = self.phases.smoothing;
+        let harmonic = self.case.walls.pair_density == WallPairDensity::Harmonic;
         let n_owned = self.p.n_owned;
         let (pos, kind, rho0, list, re) =
             (&self.p.pos, &self.p.kind, &self.rho0, &self.list, self.re);
@@ -791,7 +806,9 @@ impl<const D: usize> Simulation<D> {
             .enumerate()
             .with_min_len(MIN_LEN)
             .for_each(|(i, r)| {
-                if kind[i] == Kind::Wall || (fluids_too && kind[i] == Kind::Fluid) {
+                if kind[i] == Kind::Wall && harmonic {
+                    *r = harmonic_density(i, pos, kind, rho0, list, re);
+                } else if kind[i] == Kind::Wall || (fluids_too && kind[i] == Kind::Fluid) {
                     *r = smoothed_density(i, pos, kind, rho0, list, re);
                 }
             });
@@ -1303,6 +1320,7 @@ impl<const D: usize> Simulation<D> {
             alpha: self.case.pressure.compressibility,
             re,
             wall_suction: self.wall_suction(),
+            wall_fluid_density: self.case.walls.pair_density == WallPairDensity::Fluid,
         };
         timers.time(Phase::Assembly, || {
             let inp = PpeInputs {
@@ -1433,6 +1451,7 @@ impl<const D: usize> Simulation<D> {
                 correction: self.case.pressure.gradient_correction,
                 surface_correction: self.case.surface_correction(),
                 skip_surface_walls: self.case.walls.surface == WallSurface::FluidSide,
+                wall_fluid_density: self.case.walls.pair_density == WallPairDensity::Fluid,
                 n0: self.consts.n0,
                 re,
             };

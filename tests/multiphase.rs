@@ -165,6 +165,44 @@ fn closed_gas_liquid_box_stays_at_rest_without_tension() {
     assert!(v < 0.05, "max speed {v}");
 }
 
+/// The air/oil contact line at the side walls of the water/oil case (docs/validation.md,
+/// seed cases, "The time step is"). In zero gravity at dt = 5e-6 s nothing should move but
+/// the bubble under its tension (a few mm/s). Where a wall takes each fluid neighbour's own
+/// density in its pair coefficient (`walls.pair_density = "fluid"`) a mode at the contact
+/// line grows by about x4 per 100 steps, whatever the step (0.040 m/s at step 400 measured);
+/// with one harmonic-mean density per wall it does not (0.0020 m/s).
+#[test]
+fn harmonic_wall_density_keeps_the_contact_line_at_rest_at_small_steps() {
+    let speed = |rule: &str| {
+        let out = out_dir(&format!("mp_contact_line_{rule}"));
+        let pd = format!("walls.pair_density=\"{rule}\"");
+        run_case(
+            "bubble_water_oil.toml",
+            &out,
+            &[
+                "particles.spacing=0.006",
+                "time.dt_max=5e-6",
+                "time.max_steps=400",
+                "time.end=1",
+                "output.interval=0.001",
+                "physics.gravity=[0.0, 0.0, 0.0]",
+                &pd,
+            ],
+        );
+        let s = read_stats(&out);
+        *s["max_speed"].last().unwrap()
+    };
+    let harmonic = speed("harmonic");
+    let fluid = speed("fluid");
+    eprintln!("largest speed at step 400: harmonic {harmonic:.4} m/s, fluid {fluid:.4} m/s");
+    assert!(harmonic < 0.005, "harmonic: {harmonic} m/s (limit 0.005)");
+    // The mode that the harmonic density removes is there with the fluid's own.
+    assert!(
+        fluid > 4.0 * harmonic,
+        "fluid: {fluid} m/s against {harmonic}"
+    );
+}
+
 /// Time-averaged pressure jump of the static 2D droplet over the snapshots with t >= t0:
 /// median pressure of the water within R/2 of its centre minus that of the air beyond 1.3 R.
 fn laplace_jump(out: &std::path::Path, t0: f64) -> (f64, f64) {

@@ -51,6 +51,9 @@ pub struct PressureGradient {
     /// Leave the wall particles judged free-surface out of a fluid particle's gradient
     /// (`walls.surface = "fluid_side"`).
     pub skip_surface_walls: bool,
+    /// A wall takes the fluid particle's density in beta (`walls.pair_density = "fluid"`);
+    /// if not, its own.
+    pub wall_fluid_density: bool,
     pub n0: f64,
     pub re: f64,
 }
@@ -119,7 +122,12 @@ impl PressureGradient {
                 continue;
             }
             let w = re / r - 1.0;
-            let beta = super::beta(rho[i], rho[j], false, kind[j] == Kind::Wall);
+            let beta = super::beta(
+                rho[i],
+                rho[j],
+                false,
+                self.wall_fluid_density && kind[j] == Kind::Wall,
+            );
             let f = beta * w / r2;
             a += rij * (f * (pres[j] - pres[i]));
             a_stab += rij * (beta_ii * w / r2);
@@ -176,6 +184,7 @@ mod tests {
             correction: true,
             surface_correction,
             skip_surface_walls: false,
+            wall_fluid_density: true,
             n0: LatticeConstants::compute::<2>(Lattice::Hex, dp, re).n0,
             re,
         };

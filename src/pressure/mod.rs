@@ -59,7 +59,9 @@ impl SourceScheme {
 /// gradient (the harmonic mean of 1 / rho). Between a fluid particle and a wall the wall
 /// takes the fluid's density, beta = 1 / rho_fluid: a wall holds back the gas beside it as
 /// firmly as the liquid (with one wall density, a gas particle at a contact line would see
-/// a wall 1000x too weak and pass through it). Symmetric in i and j.
+/// a wall 1000x too weak and pass through it). Symmetric in i and j. With
+/// `walls.pair_density = "harmonic"` the callers pass no wall flags: a wall then has one
+/// density of its own (`multiphase::harmonic_density`).
 #[inline(always)]
 pub fn beta(rho_i: f64, rho_j: f64, wall_i: bool, wall_j: bool) -> f64 {
     match (wall_i, wall_j) {

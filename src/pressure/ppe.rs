@@ -78,6 +78,9 @@ pub struct PpeParams {
     /// A wall particle's number-density deficit enters its source; if not, only its excess
     /// does. Set by the simulation from `walls.suction` and the free-surface judgement.
     pub wall_suction: bool,
+    /// A wall takes its fluid neighbour's density in beta (`walls.pair_density = "fluid"`);
+    /// if not, its own (`"harmonic"`).
+    pub wall_fluid_density: bool,
 }
 
 /// Per-particle inputs of the assembly.
@@ -164,8 +167,8 @@ impl PpeSystem {
                         let b = super::beta(
                             rho_i,
                             inp.rho[j],
-                            inp.kind[i] == Kind::Wall,
-                            inp.kind[j] == Kind::Wall,
+                            prm.wall_fluid_density && inp.kind[i] == Kind::Wall,
+                            prm.wall_fluid_density && inp.kind[j] == Kind::Wall,
                         );
                         let coef = prm.c_lap * b * prm.laplacian.pair(w);
                         d += coef;
@@ -256,6 +259,7 @@ mod tests {
             alpha: 0.0,
             re,
             wall_suction,
+            wall_fluid_density: true,
         };
         let mut sys = PpeSystem::default();
         sys.assemble(&inp, n, &list, &prm);
