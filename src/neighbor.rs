@@ -172,6 +172,16 @@ impl<const D: usize> CellGrid<D> {
     /// the cell of point `p`.
     #[inline(always)]
     pub fn for_each_range(&self, p: &Vector<D>, mut f: impl FnMut(usize, usize)) {
+        self.for_each_run(p, |a, b| {
+            f(self.start[a] as usize, self.start[b + 1] as usize);
+        });
+    }
+
+    /// Calls `f(a, b)` for each run of cells a..=b adjacent to the cell of point `p` along
+    /// the first axis, the slowest axis outermost: the first axis is contiguous in cell
+    /// order, so each run is one contiguous range of `sorted`.
+    #[inline(always)]
+    fn for_each_run(&self, p: &Vector<D>, mut f: impl FnMut(usize, usize)) {
         let c = self.coords(p);
         let mut lo = [0usize; D];
         let mut hi = [0usize; D];
@@ -179,8 +189,6 @@ impl<const D: usize> CellGrid<D> {
             lo[k] = c[k].saturating_sub(1);
             hi[k] = (c[k] + 1).min(self.dims[k] - 1);
         }
-        // Iterate the slowest axis outermost; the first axis is contiguous in cell order,
-        // so each run lo[0]..=hi[0] is one contiguous range of `sorted`.
         let mut idx = lo;
         loop {
             let mut base = 0usize;
@@ -188,9 +196,7 @@ impl<const D: usize> CellGrid<D> {
                 base = base * self.dims[k] + idx[k];
             }
             base *= self.dims[0];
-            let s = self.start[base + lo[0]] as usize;
-            let e = self.start[base + hi[0] + 1] as usize;
-            f(s, e);
+            f(base + lo[0], base + hi[0]);
             let mut k = 1;
             loop {
                 if k == D {
@@ -222,42 +228,8 @@ impl<const D: usize> CellGrid<D> {
     /// `cells_with`). None flagged means no flagged particle within one cell edge of `p`.
     pub fn near_flagged(&self, p: &Vector<D>, flags: &[bool]) -> bool {
         let mut any = false;
-        self.for_each_cell(p, |c| any |= flags[c]);
+        self.for_each_run(p, |a, b| any |= flags[a..=b].iter().any(|&f| f));
         any
-    }
-
-    /// Calls `f(c)` for every cell c adjacent to the cell of point `p`.
-    fn for_each_cell(&self, p: &Vector<D>, mut f: impl FnMut(usize)) {
-        let c = self.coords(p);
-        let mut lo = [0usize; D];
-        let mut hi = [0usize; D];
-        for k in 0..D {
-            lo[k] = c[k].saturating_sub(1);
-            hi[k] = (c[k] + 1).min(self.dims[k] - 1);
-        }
-        let mut idx = lo;
-        loop {
-            let mut base = 0usize;
-            for k in (1..D).rev() {
-                base = base * self.dims[k] + idx[k];
-            }
-            base *= self.dims[0];
-            for x in lo[0]..=hi[0] {
-                f(base + x);
-            }
-            let mut k = 1;
-            loop {
-                if k == D {
-                    return;
-                }
-                idx[k] += 1;
-                if idx[k] <= hi[k] {
-                    break;
-                }
-                idx[k] = lo[k];
-                k += 1;
-            }
-        }
     }
 
     /// A permutation of the first `n` particles that orders them by cell (for locality).
