@@ -171,10 +171,10 @@ impl CaseReport {
                 println!(
                     "walls: density in the pair coefficient: {}",
                     match case.walls.pair_density {
-                        crate::config::WallPairDensity::Fluid => {
+                        WallPairDensity::Fluid => {
                             "each fluid neighbour's own (walls.pair_density = \"fluid\")"
                         }
-                        crate::config::WallPairDensity::Harmonic => {
+                        WallPairDensity::Harmonic => {
                             "the harmonic mean of the wall's fluid neighbours' \
                              (walls.pair_density = \"harmonic\")"
                         }
