@@ -392,7 +392,6 @@ pub struct Simulation<const D: usize> {
     /// The free-surface judgement is on (`pressure.free_surface`).
     free_surface: bool,
     nd: Vec<f64>,
-    count: Vec<u32>,
     div: Vec<f64>,
     surface: Vec<bool>,
     scratch: Vec<Vector<D>>,
@@ -457,7 +456,8 @@ struct Resume {
 
 /// Estimated bytes per particle of all solver arrays, given the neighbours per particle.
 fn bytes_per_particle<const D: usize>(neighbours: f64) -> f64 {
-    let arrays = Particles::<D>::BYTES_PER_PARTICLE + 4 + 8 + 8 + 8 + 4 + 8 + 1 + 8 * D;
+    // The per-particle arrays of every run: partner_local, rho, mu, nd, div, surface, scratch.
+    let arrays = Particles::<D>::BYTES_PER_PARTICLE + 4 + 8 + 8 + 8 + 8 + 1 + 8 * D;
     let list = 8.0 + 4.0 * neighbours;
     let matrix = 8.0 + 12.0 * neighbours + 8.0 + 8.0 + 8.0 + 4.0;
     let cg = 5.0 * 8.0;
@@ -645,7 +645,6 @@ impl<const D: usize> Simulation<D> {
             ppe_pure_neumann: None,
             free_surface: true,
             nd: vec![0.0; n],
-            count: vec![0; n],
             div: vec![0.0; n],
             surface: vec![false; n],
             scratch: vec![Vector::<D>::zeros(); n],
@@ -749,7 +748,6 @@ impl<const D: usize> Simulation<D> {
                 .map(|&f| ph.dynamic_viscosity[f.max(0) as usize]),
         );
         self.nd.resize(n, 0.0);
-        self.count.resize(n, 0);
         self.div.resize(n, 0.0);
         self.surface.resize(n, false);
         self.scratch.resize(n, Vector::<D>::zeros());
@@ -1267,12 +1265,11 @@ impl<const D: usize> Simulation<D> {
             let (beta, count0) = (self.case.pressure.surface_beta, self.consts.count0 as f64);
             self.nd[..n_owned]
                 .par_iter_mut()
-                .zip(self.count[..n_owned].par_iter_mut())
                 .zip(self.div[..n_owned].par_iter_mut())
                 .zip(self.surface[..n_owned].par_iter_mut())
                 .enumerate()
                 .with_min_len(MIN_LEN)
-                .for_each(|(i, (((n, c), dv), s))| {
+                .for_each(|(i, ((n, dv), s))| {
                     let ui = vel[i];
                     let mut nn = 0.0;
                     let mut cc = 0u32;
@@ -1289,7 +1286,6 @@ impl<const D: usize> Simulation<D> {
                         }
                     });
                     *n = nn;
-                    *c = cc;
                     *dv = d * c_grad;
                     let is_gas = kind[i] == Kind::Fluid && gas[fluid[i] as usize];
                     *s = judge
