@@ -5,7 +5,9 @@ tells itself from one made per unit of time; then, from the run's last snapshot,
 fastest particles and the spread of the pressure of one fluid within BAND of each side
 wall against the middle of the domain (docs/validation.md, seed cases, "The time step is").
 
-usage: scripts/.venv/bin/python scripts/step_growth.py [--every N] [--fluid NAME] [--band M] RUN [RUN ...]
+usage: scripts/.venv/bin/python scripts/step_growth.py [--every N] [--fluid NAME] [--band M] [--all] RUN [RUN ...]
+
+With --all, the three fastest particles of every snapshot, not only of the last.
 """
 import csv
 import glob
@@ -19,9 +21,12 @@ import numpy as np
 args = sys.argv[1:]
 opts = {"--every": "100", "--fluid": "oil", "--band": "0.005"}
 runs = []
+every_snapshot = False
 while args:
     a = args.pop(0)
-    if a in opts:
+    if a == "--all":
+        every_snapshot = True
+    elif a in opts:
         opts[a] = args.pop(0)
     else:
         runs.append(Path(a))
@@ -37,8 +42,16 @@ for run in runs:
           + " ".join(f"{int(r['step'])}:{s:.4f}" for r, s in zip(pick, speeds)))
     growth = [b / a for a, b in zip(speeds[1:], speeds[2:]) if a > 0]
     print(f"  growth per {every} steps (from step {every}): " + " ".join(f"x{g:.2f}" for g in growth))
-    snap = sorted(glob.glob(str(run / "snapshots" / "snap_*.h5")))[-1]
-    with h5py.File(snap) as h:
+    snaps = sorted(glob.glob(str(run / "snapshots" / "snap_*.h5")))
+    if every_snapshot:
+        for f in snaps[1:]:
+            with h5py.File(f) as h:
+                x, u, fl, t = h["position"][:], h["velocity"][:], h["fluid"][:], float(h.attrs["time"])
+            s = np.linalg.norm(u, axis=1)
+            print(f"  t = {t:.4f} s: " + "; ".join(
+                f"{names[fl[i]] if fl[i] >= 0 else 'wall'} {s[i]:.2f} m/s at ("
+                + ", ".join(f"{v * 1e3:.1f}" for v in x[i]) + ") mm" for i in np.argsort(-s)[:3]))
+    with h5py.File(snaps[-1]) as h:
         x, u, p = h["position"][:], h["velocity"][:], h["pressure"][:]
         fl, t = h["fluid"][:], float(h.attrs["time"])
     lo, hi = np.array(case["domain"]["lo"]), np.array(case["domain"]["hi"])

@@ -270,7 +270,8 @@ pub fn build_list<const D: usize>(
                     continue;
                 }
                 // Branch-free: every candidate is written, and the end advances past the
-                // ones within the radius only (about one candidate in seven is kept).
+                // ones within the radius only (in 3D the sphere of r_e fills 4.19 of the 27 cell
+                // volumes, so about one candidate in six is kept).
                 let mut ncand = 0;
                 grid.for_each_range(&pi, |s, e| ncand += e - s);
                 idx.resize(before + ncand, 0);
