@@ -1447,6 +1447,23 @@ impl Case {
                 format!("must lie in (0, 1], got {}", st.beta),
             ));
         }
+        if self.walls.pair_density == WallPairDensity::PerPhase {
+            let mut densities: Vec<f64> = self.fluids.iter().map(|f| f.density).collect();
+            densities.sort_by(f64::total_cmp);
+            densities.dedup();
+            let max = crate::pressure::ppe::MAX_CLASSES;
+            if densities.len() > max {
+                return Err(inv(
+                    "walls.pair_density".into(),
+                    format!(
+                        "\"per_phase\" supports at most {max} distinct fluid densities, the \
+                         case has {}: give fluids of nearly equal density one density, or \
+                         choose \"fluid\"",
+                        densities.len()
+                    ),
+                ));
+            }
+        }
         let mut seen: Vec<(usize, usize)> = Vec::new();
         for (k, itf) in self.interfaces.iter().enumerate() {
             let key = format!("interface[{k}].fluids");
@@ -1544,14 +1561,6 @@ impl Case {
         let periodic = self.periodic_axes();
         if !periodic.iter().any(|p| *p) {
             return Ok(());
-        }
-        if self.walls.pair_density == WallPairDensity::PerPhase {
-            return Err(CaseError::Invalid {
-                key: "walls.pair_density".into(),
-                msg: "\"per_phase\" does not support periodic axes yet (their images would need \
-                      per-phase wall rows); make domain.periodic all false or choose \"fluid\""
-                    .into(),
-            });
         }
         let lattice = self.lattice()?;
         let faces = self.faces()?;

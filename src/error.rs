@@ -76,8 +76,6 @@ pub enum SimError {
         min_thickness: f64,
         max_ranks: usize,
     },
-    #[error("walls.pair_density = \"per_phase\" runs on one rank only in this version (this run has {ranks}): run it without mpirun (or with -np 1), or choose walls.pair_density = \"fluid\"")]
-    PerPhaseRanks { ranks: usize },
     #[error("internal error: the global particle count changed from {expected} to {found} during migration between ranks; please report this with the case file")]
     ParticleCount { expected: u64, found: u64 },
     #[error("internal error: {0}; please report this with the case file")]

@@ -216,6 +216,46 @@ impl Halo {
         }
     }
 
+    /// Refreshes the received ghosts of a field with a variable number of f64 values per
+    /// particle: `count(j)` values for particle j, the same on its owner and wherever it is
+    /// a ghost (a count made from fields already refreshed). `get(i, buf)` appends owned
+    /// particle i's values to buf, `put(g, vals)` takes received ghost g's. One message
+    /// each way, as `forward_by`; images are not touched. Collective.
+    pub fn forward_var<C, G, P>(&self, comm: &Comm, n_owned: usize, count: C, get: G, mut put: P)
+    where
+        C: Fn(usize) -> usize,
+        G: Fn(usize, &mut Vec<f64>),
+        P: FnMut(usize, &[f64]),
+    {
+        if comm.size() == 1 {
+            return;
+        }
+        let pack = |list: &[u32]| -> Vec<f64> {
+            let mut v = Vec::with_capacity(list.len());
+            for &i in list {
+                let before = v.len();
+                get(i as usize, &mut v);
+                debug_assert_eq!(v.len() - before, count(i as usize));
+            }
+            v
+        };
+        let lo = pack(&self.send_lo);
+        let hi = pack(&self.send_hi);
+        let mid = n_owned + self.n_lo;
+        let end = self.first_image(n_owned);
+        let n_lo: usize = (n_owned..mid).map(&count).sum();
+        let n_hi: usize = (mid..end).map(&count).sum();
+        let (a, b) = comm.exchange_neighbours(&lo, &hi, Some((n_lo, n_hi)), self.ring);
+        for (range, buf) in [(n_owned..mid, &a), (mid..end, &b)] {
+            let mut off = 0;
+            for g in range {
+                let k = count(g);
+                put(g, &buf[off..off + k]);
+                off += k;
+            }
+        }
+    }
+
     /// (image index, source index) of every local image, in order (a source always comes
     /// before its image).
     pub fn image_pairs(&self, n_owned: usize) -> impl Iterator<Item = (usize, usize)> + '_ {

@@ -23,7 +23,7 @@ use crate::neighbor::{build_list, CellGrid, NeighborList};
 use crate::output::{prepare_dir, CheckpointExtra, Output, SnapshotData};
 use crate::particles::{Kind, Particles, NO_PARTNER};
 use crate::pressure::cg::CgWork;
-use crate::pressure::gradient::{PerPhaseView, PressureGradient};
+use crate::pressure::gradient::PressureGradient;
 use crate::pressure::ppe::{PerPhase, PpeInputs, PpeSystem, NO_CLASS};
 use crate::pressure::{
     self, GradientScheme, LaplacianScheme, PpeParams, Preconditioner, SourceScheme,
@@ -186,7 +186,7 @@ impl CaseReport {
                         }
                         WallPairDensity::PerPhase => {
                             "each phase's own, with one wall pressure per phase \
-                             (walls.pair_density = \"per_phase\", one rank)"
+                             (walls.pair_density = \"per_phase\")"
                         }
                     }
                 );
@@ -711,9 +711,6 @@ impl<const D: usize> Simulation<D> {
             _ => !(sim.closed_domain && sim.phases.gas.iter().any(|&g| g)),
         };
         if sim.case.walls.pair_density == WallPairDensity::PerPhase {
-            if comm.size() > 1 {
-                return Err(SimError::PerPhaseRanks { ranks: comm.size() });
-            }
             sim.per_phase = Some(PerPhase::new(&sim.phases.density, sim.g.as_slice()));
         }
         sim.reorder();
@@ -1339,6 +1336,32 @@ impl<const D: usize> Simulation<D> {
             wall_suction: self.wall_suction(),
             wall_fluid_density: self.case.walls.pair_density == WallPairDensity::Fluid,
         };
+        if let Some(pp) = self.per_phase.as_mut() {
+            // Per-phase walls: each owned wall's classes, then the ghosts' from their owners.
+            timers.time(Phase::Assembly, || {
+                let (kind, fluid) = (&self.p.kind, &self.p.fluid);
+                pp.class.clear();
+                pp.class.extend((0..kind.len()).map(|i| {
+                    if kind[i] == Kind::Fluid {
+                        pp.class_of_fluid[fluid[i] as usize]
+                    } else {
+                        NO_CLASS
+                    }
+                }));
+                let inp = PpeInputs {
+                    pos: &self.p.pos,
+                    kind: &self.p.kind,
+                    rho: &self.rho,
+                    surface: &self.surface,
+                    n: &self.nd,
+                    div: &self.div,
+                };
+                pp.classify(&inp, n_owned, &self.list, re);
+            });
+            timers.time(Phase::Halo, || {
+                self.halo.forward(comm, n_owned, &mut pp.code)
+            });
+        }
         timers.time(Phase::Assembly, || {
             let inp = PpeInputs {
                 pos: &self.p.pos,
@@ -1349,15 +1372,6 @@ impl<const D: usize> Simulation<D> {
                 div: &self.div,
             };
             if let Some(pp) = self.per_phase.as_mut() {
-                let (kind, fluid) = (&self.p.kind, &self.p.fluid);
-                pp.class.clear();
-                pp.class.extend((0..kind.len()).map(|i| {
-                    if kind[i] == Kind::Fluid {
-                        pp.class_of_fluid[fluid[i] as usize]
-                    } else {
-                        NO_CLASS
-                    }
-                }));
                 self.ppe
                     .assemble_per_phase(&inp, n_owned, &self.list, &prm, pp);
             } else {
@@ -1379,6 +1393,12 @@ impl<const D: usize> Simulation<D> {
                     0.0
                 }
             }));
+            // The ghost walls' extra columns (per-phase walls).
+            if let Some(pp) = &self.per_phase {
+                let ghost_extras = &pp.extra[pp.n_extra_owned..];
+                self.x
+                    .extend(ghost_extras.iter().map(|&(g, _)| pres[g as usize]));
+            }
         });
         if self.precond == Preconditioner::TwoLevelAdditive {
             timers.time(Phase::Assembly, || {
@@ -1401,6 +1421,7 @@ impl<const D: usize> Simulation<D> {
         let st = timers.time(Phase::Cg, || {
             let (halo, row_of) = (&self.halo, &self.ppe.row_of);
             let nrows = self.ppe.matrix.nrows();
+            let per_phase = self.per_phase.as_ref();
             pressure::solve(
                 &self.ppe.matrix,
                 &self.ppe.rhs,
@@ -1414,6 +1435,10 @@ impl<const D: usize> Simulation<D> {
                 self.case.pressure.reproducible,
                 &self.boxes,
                 |v: &mut [f64]| {
+                    if let Some(pp) = per_phase {
+                        refresh_per_phase(halo, comm, n_owned, row_of, nrows, pp, v);
+                        return;
+                    }
                     let (rows, ghosts) = v.split_at_mut(nrows);
                     let rows: &[f64] = rows;
                     halo.forward_by(
@@ -1487,11 +1512,7 @@ impl<const D: usize> Simulation<D> {
                 re,
             };
             let surface = &self.surface;
-            let view = self.per_phase.as_ref().map(|pp| PerPhaseView {
-                pp,
-                partner: &self.partner_local,
-                g: self.g,
-            });
+            let view = self.per_phase.as_ref();
             self.scratch[..n_owned]
                 .par_iter_mut()
                 .enumerate()
@@ -1499,16 +1520,7 @@ impl<const D: usize> Simulation<D> {
                 .for_each(|(i, du)| {
                     *du = if kind[i] == Kind::Fluid {
                         grad.velocity_change(
-                            dt,
-                            i,
-                            pos,
-                            pres,
-                            rho,
-                            kind,
-                            fluid,
-                            surface,
-                            list,
-                            view.as_ref(),
+                            dt, i, pos, pres, rho, kind, fluid, surface, list, view,
                         )
                     } else {
                         Vector::<D>::zeros()
@@ -1566,19 +1578,6 @@ impl<const D: usize> Simulation<D> {
     /// ghost, hence the refresh in between). Ghost pressures are refreshed. Collective.
     fn scatter_pressure(&mut self, comm: &Comm) {
         let n_owned = self.p.n_owned;
-        if let Some(pp) = self.per_phase.as_mut() {
-            let clamp = self.case.pressure.clamp_negative;
-            let x = &self.x;
-            pp.extra_p.clear();
-            pp.extra_p.extend((0..pp.extra.len()).map(|k| {
-                let p = x[pp.nprimary + k];
-                if clamp {
-                    p.max(0.0)
-                } else {
-                    p
-                }
-            }));
-        }
         for i in 0..n_owned {
             let r = self.ppe.row_of[i];
             if r != u32::MAX {
@@ -1605,6 +1604,71 @@ impl<const D: usize> Simulation<D> {
             }
         }
         self.halo.forward(comm, n_owned, &mut self.p.pressure);
+        if self.per_phase.is_some() {
+            self.scatter_class_pressures(comm);
+        }
+    }
+
+    /// With per-phase walls, the pressure of every wall and dummy as each class sees it
+    /// (`PerPhase::class_p`): the ghost part of the solution refreshed (extra columns
+    /// included), each wall's class pressures from it, each owned dummy's extrapolated
+    /// hydrostatically from its wall partner with the class's density, and the dummies'
+    /// refreshed on the ghosts. Collective.
+    fn scatter_class_pressures(&mut self, comm: &Comm) {
+        let Some(pp) = self.per_phase.as_mut() else {
+            return;
+        };
+        let n_owned = self.p.n_owned;
+        let nrows = self.ppe.matrix.nrows();
+        let (halo, row_of) = (&self.halo, &self.ppe.row_of);
+        refresh_per_phase(halo, comm, n_owned, row_of, nrows, pp, &mut self.x);
+        let (kind, pres, pos) = (&self.p.kind, &self.p.pressure, &self.p.pos);
+        let clamp = self.case.pressure.clamp_negative;
+        let nc = pp.classes();
+        let n_all = pos.len();
+        let mut cp = std::mem::take(&mut pp.class_p);
+        cp.clear();
+        cp.resize(n_all * nc, 0.0);
+        for j in (0..n_all).filter(|&j| kind[j] == Kind::Wall) {
+            for c in 0..nc {
+                cp[j * nc + c] = pp.wall_pressure(&self.x, pres[j], j, c as u8, clamp);
+            }
+        }
+        for i in (0..n_owned).filter(|&i| kind[i] == Kind::Dummy) {
+            let w = self.partner_local[i];
+            if w == u32::MAX {
+                continue;
+            }
+            let w = w as usize;
+            for c in 0..nc {
+                cp[i * nc + c] = cp[w * nc + c] + pp.rho_class[c] * self.g.dot(&(pos[i] - pos[w]));
+            }
+        }
+        {
+            let (owned, ghosts) = cp.split_at_mut(n_owned * nc);
+            let owned: &[f64] = owned;
+            let dummy_slots = |j: usize| if kind[j] == Kind::Dummy { nc } else { 0 };
+            halo.forward_var(
+                comm,
+                n_owned,
+                dummy_slots,
+                |i, buf| {
+                    if kind[i] == Kind::Dummy {
+                        buf.extend_from_slice(&owned[i * nc..(i + 1) * nc]);
+                    }
+                },
+                |g, vals| {
+                    let o = (g - n_owned) * nc;
+                    ghosts[o..o + vals.len()].copy_from_slice(vals);
+                },
+            );
+        }
+        for (g, src) in halo.image_pairs(n_owned) {
+            if kind[g] == Kind::Dummy {
+                cp.copy_within(src * nc..(src + 1) * nc, g * nc);
+            }
+        }
+        pp.class_p = cp;
     }
 
     /// In a closed domain without void, no PPE row is Dirichlet and the matrix is singular
@@ -2606,6 +2670,52 @@ impl Summary {
                     r.load_ratio
                 );
             }
+        }
+    }
+}
+
+/// Refreshes the ghost part of a CG vector under per-phase walls: each received ghost's
+/// column and its extra columns from its owner's rows (`PerPhase::slots` values each, one
+/// message each way), then the periodic images from their sources. Collective.
+fn refresh_per_phase(
+    halo: &Halo,
+    comm: &Comm,
+    n_owned: usize,
+    row_of: &[u32],
+    nrows: usize,
+    pp: &PerPhase,
+    v: &mut [f64],
+) {
+    {
+        let (rows, ghosts) = v.split_at_mut(nrows);
+        let rows: &[f64] = rows;
+        halo.forward_var(
+            comm,
+            n_owned,
+            |j| pp.slots(j),
+            |i, buf| {
+                let r = row_of[i];
+                buf.push(if r == u32::MAX { 0.0 } else { rows[r as usize] });
+                buf.extend(pp.extras_of(i).map(|k| rows[pp.extra_col(k) as usize]));
+            },
+            |g, vals| {
+                let r = row_of[g];
+                if r != u32::MAX {
+                    ghosts[r as usize - nrows] = vals[0];
+                }
+                for (m, k) in pp.extras_of(g).enumerate() {
+                    ghosts[pp.extra_col(k) as usize - nrows] = vals[1 + m];
+                }
+            },
+        );
+    }
+    for (g, src) in halo.image_pairs(n_owned) {
+        let (rg, rs) = (row_of[g], row_of[src]);
+        if rg != u32::MAX {
+            v[rg as usize] = if rs == u32::MAX { 0.0 } else { v[rs as usize] };
+        }
+        for (kg, ks) in pp.extras_of(g).zip(pp.extras_of(src)) {
+            v[pp.extra_col(kg) as usize] = v[pp.extra_col(ks) as usize];
         }
     }
 }

@@ -342,30 +342,29 @@ fn two_level_additive_is_bit_identical_on_any_number_of_ranks() {
     identical("dam_break_2d.toml", "additive_db2_4", 4, 150, &[pre]);
 }
 
+/// Per-phase walls (`walls.pair_density = "per_phase"`): the ghost walls' extra columns
+/// travel with the halo and through the CG's refresh, so a run is the one-rank run bit for
+/// bit: the three-fluid bubble in 3D, and the 3D two-layer tank periodic along x (the
+/// extra rows of wall images) on three ranks.
 #[test]
-fn per_phase_walls_on_two_ranks_stop_with_a_clear_message() {
-    let out = out_dir("np2_per_phase");
-    let case = root().join("cases/layers_at_rest_2d.toml");
-    let (ok, text) = mpirun(
+fn per_phase_walls_are_bit_identical_on_any_number_of_ranks() {
+    let pp = "walls.pair_density=\"per_phase\"";
+    identical(
+        "bubble_water_oil.toml",
+        "per_phase_bwo",
         2,
+        20,
+        &["particles.spacing=0.004", pp],
+    );
+    identical(
+        "layers_at_rest_3d.toml",
+        "per_phase_layers",
+        3,
+        60,
         &[
-            "run",
-            case.to_str().unwrap(),
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-            "--set",
-            "walls.pair_density=\"per_phase\"",
+            pp,
+            "domain.periodic=[true, false, false]",
+            "walls.faces=[\"-y\", \"+y\", \"-z\", \"+z\"]",
         ],
-    );
-    assert!(!ok);
-    assert!(
-        text.contains("runs on one rank only in this version (this run has 2)"),
-        "{text}"
-    );
-    assert_eq!(
-        text.matches("one rank only").count(),
-        1,
-        "reported once: {text}"
     );
 }

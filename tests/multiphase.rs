@@ -282,19 +282,45 @@ fn per_phase_walls_keep_two_layers_at_rest() {
     }
 }
 
+/// Per-phase walls with periodic images: the 3D tank periodic along x (walls on the y and
+/// z faces), whose y walls' images carry their extra rows, stays at rest (0.0040 m/s over
+/// 0.3 s, against 0.156 with the default; docs/validation.md, "Two layers at rest").
 #[test]
-fn per_phase_walls_refuse_periodic_axes() {
-    let (ok, text) = check(
-        "layers_at_rest_2d.toml",
+fn per_phase_walls_keep_two_layers_at_rest_with_periodic_images() {
+    let v = layers_max_speed(
+        "layers_at_rest_3d.toml",
+        "mp_layers_pp_periodic",
+        0.0,
         &[
             "walls.pair_density=\"per_phase\"",
-            "domain.periodic=[true, false]",
-            "walls.faces=[\"-y\", \"+y\"]",
+            "domain.periodic=[true, false, false]",
+            "walls.faces=[\"-y\", \"+y\", \"-z\", \"+z\"]",
+            "time.max_steps=1000",
+            "time.end=1",
         ],
+    );
+    eprintln!("largest speed {v:.4} m/s");
+    assert!(v < 0.01, "max speed {v} m/s (limit 0.01)");
+}
+
+/// One wall class per distinct density travels as a bit of a u64: more than 56 stops.
+#[test]
+fn per_phase_walls_refuse_more_density_classes_than_they_carry() {
+    let mut fluids = vec![
+        "{name=\"oil\", density=935.0, viscosity=1e-5, surface_tension=0.0201}".to_string(),
+        "{name=\"air\", density=1.18, viscosity=1.5e-5, gas=true}".to_string(),
+    ];
+    fluids.extend(
+        (0..55).map(|k| format!("{{name=\"f{k}\", density={}.0, viscosity=1e-6}}", 1000 + k)),
+    );
+    let set = format!("fluid=[{}]", fluids.join(", "));
+    let (ok, text) = check(
+        "layers_at_rest_2d.toml",
+        &["walls.pair_density=\"per_phase\"", &set],
     );
     assert!(!ok);
     assert!(
-        text.contains("`walls.pair_density` \"per_phase\" does not support periodic axes"),
+        text.contains("supports at most 56 distinct fluid densities, the case has 57"),
         "{text}"
     );
 }

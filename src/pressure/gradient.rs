@@ -41,14 +41,6 @@ impl GradientScheme {
     }
 }
 
-/// What the gradient needs of per-phase walls (`walls.pair_density = "per_phase"`).
-pub struct PerPhaseView<'a, const D: usize> {
-    pub pp: &'a PerPhase,
-    /// Local index of each owned dummy's wall partner, u32::MAX if none.
-    pub partner: &'a [u32],
-    pub g: Vector<D>,
-}
-
 /// The pressure-gradient model of one step.
 #[derive(Debug, Clone, Copy)]
 pub struct PressureGradient {
@@ -107,7 +99,7 @@ impl PressureGradient {
         fluid: &[i32],
         surface: &[bool],
         list: &NeighborList,
-        per_phase: Option<&PerPhaseView<'_, D>>,
+        per_phase: Option<&PerPhase>,
     ) -> Vector<D> {
         let re = self.re;
         let re2 = re * re;
@@ -116,24 +108,14 @@ impl PressureGradient {
         let (pi, fi) = (pos[i], fluid[i]);
         // The pressure of neighbour j as particle i sees it: with per-phase walls, a wall's
         // (or its dummy's, extrapolated hydrostatically with i's class density) of i's class.
-        let ci = per_phase.map_or(NO_CLASS, |v| v.pp.class[i]);
+        let ci = per_phase.map_or(NO_CLASS, |pp| pp.class[i]);
         let seen = |j: usize| -> f64 {
             match (per_phase, kind[j]) {
-                (Some(v), Kind::Wall) => v.pp.wall_pressure(pres, j, ci),
-                (Some(v), Kind::Dummy) => {
-                    let w = v.partner.get(j).copied().unwrap_or(u32::MAX);
-                    if w == u32::MAX {
-                        pres[j]
-                    } else {
-                        let w = w as usize;
-                        v.pp.wall_pressure(pres, w, ci)
-                            + v.pp.rho_class[ci as usize] * v.g.dot(&(pos[j] - pos[w]))
-                    }
-                }
+                (Some(pp), Kind::Wall | Kind::Dummy) => pp.seen(j, ci),
                 _ => pres[j],
             }
         };
-        let rho_ci = per_phase.map_or(rho[i], |v| v.pp.rho_class[ci as usize]);
+        let rho_ci = per_phase.map_or(rho[i], |pp| pp.rho_class[ci as usize]);
         let mut phat = pres[i];
         let mut a = Vector::<D>::zeros();
         let mut a_stab = Vector::<D>::zeros();
