@@ -301,11 +301,8 @@ pub struct Walls {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum WallPairDensity {
-    /// `PerPhase` where the case's fluids of particles have two or more densities, `Fluid`
-    /// otherwise (`Case::pair_density`): one-density cases pay nothing for the classes.
-    #[default]
-    Auto,
     /// The fluid neighbour's own: beta = 1 / rho_fluid with every fluid.
+    #[default]
     Fluid,
     /// One density per wall particle, the harmonic mean of its fluid neighbours' densities
     /// weighted by w_ij (the mean of the mobility 1 / rho), recomputed every step.
@@ -785,30 +782,6 @@ impl Case {
     /// further ahead.
     pub fn surface_correction(&self) -> bool {
         self.pressure.surface_correction.unwrap_or(self.dim == 2)
-    }
-
-    /// The wall density rule of this case, `walls.pair_density` with `"auto"` resolved:
-    /// `"per_phase"` where the fluids of particles have two or more densities, `"fluid"`
-    /// otherwise.
-    pub fn pair_density(&self) -> WallPairDensity {
-        match self.walls.pair_density {
-            WallPairDensity::Auto => {
-                let mut d: Vec<f64> = self
-                    .fluids
-                    .iter()
-                    .filter(|f| !f.is_void())
-                    .map(|f| f.density)
-                    .collect();
-                d.sort_by(f64::total_cmp);
-                d.dedup();
-                if d.len() >= 2 {
-                    WallPairDensity::PerPhase
-                } else {
-                    WallPairDensity::Fluid
-                }
-            }
-            rule => rule,
-        }
     }
 
     /// Reads a case file, applies `--set` overrides and validates it.
@@ -1474,7 +1447,7 @@ impl Case {
                 format!("must lie in (0, 1], got {}", st.beta),
             ));
         }
-        if self.pair_density() == WallPairDensity::PerPhase {
+        if self.walls.pair_density == WallPairDensity::PerPhase {
             let mut densities: Vec<f64> = self.fluids.iter().map(|f| f.density).collect();
             densities.sort_by(f64::total_cmp);
             densities.dedup();

@@ -170,28 +170,25 @@ impl CaseReport {
                 }
             );
             if case.fluids.len() > 1 {
-                let (what, name) = match case.pair_density() {
-                    WallPairDensity::Fluid | WallPairDensity::Auto => {
-                        ("each fluid neighbour's own", "fluid")
-                    }
-                    WallPairDensity::Harmonic => (
-                        "the harmonic mean of the wall's fluid neighbours'",
-                        "harmonic",
-                    ),
-                    WallPairDensity::Nearest => ("the wall's nearest fluid neighbour's", "nearest"),
-                    WallPairDensity::PerPhase => (
-                        "each phase's own, with one wall pressure per phase",
-                        "per_phase",
-                    ),
-                };
-                let auto = if case.walls.pair_density == WallPairDensity::Auto {
-                    "\"auto\": "
-                } else {
-                    ""
-                };
                 println!(
-                    "walls: density in the pair coefficient: {what} (walls.pair_density = \
-                     {auto}\"{name}\")"
+                    "walls: density in the pair coefficient: {}",
+                    match case.walls.pair_density {
+                        WallPairDensity::Fluid => {
+                            "each fluid neighbour's own (walls.pair_density = \"fluid\")"
+                        }
+                        WallPairDensity::Harmonic => {
+                            "the harmonic mean of the wall's fluid neighbours' \
+                             (walls.pair_density = \"harmonic\")"
+                        }
+                        WallPairDensity::Nearest => {
+                            "the wall's nearest fluid neighbour's \
+                             (walls.pair_density = \"nearest\")"
+                        }
+                        WallPairDensity::PerPhase => {
+                            "each phase's own, with one wall pressure per phase \
+                             (walls.pair_density = \"per_phase\")"
+                        }
+                    }
                 );
             }
         }
@@ -713,7 +710,7 @@ impl<const D: usize> Simulation<D> {
             "off" => false,
             _ => !(sim.closed_domain && sim.phases.gas.iter().any(|&g| g)),
         };
-        if sim.case.pair_density() == WallPairDensity::PerPhase {
+        if sim.case.walls.pair_density == WallPairDensity::PerPhase {
             sim.per_phase = Some(PerPhase::new(&sim.phases.density, sim.g.as_slice()));
         }
         sim.reorder();
@@ -814,7 +811,7 @@ impl<const D: usize> Simulation<D> {
             return;
         }
         let fluids_too = self.phases.smoothing;
-        let rule = self.case.pair_density();
+        let rule = self.case.walls.pair_density;
         let n_owned = self.p.n_owned;
         let (pos, kind, rho0, list, re) =
             (&self.p.pos, &self.p.kind, &self.rho0, &self.list, self.re);
@@ -1337,7 +1334,7 @@ impl<const D: usize> Simulation<D> {
             alpha: self.case.pressure.compressibility,
             re,
             wall_suction: self.wall_suction(),
-            wall_fluid_density: self.case.pair_density() == WallPairDensity::Fluid,
+            wall_fluid_density: self.case.walls.pair_density == WallPairDensity::Fluid,
         };
         if let Some(pp) = self.per_phase.as_mut() {
             // Per-phase walls: each owned wall's classes, then the ghosts' from their owners.
@@ -1510,7 +1507,7 @@ impl<const D: usize> Simulation<D> {
                 correction: self.case.pressure.gradient_correction,
                 surface_correction: self.case.surface_correction(),
                 skip_surface_walls: self.case.walls.surface == WallSurface::FluidSide,
-                wall_fluid_density: self.case.pair_density() == WallPairDensity::Fluid,
+                wall_fluid_density: self.case.walls.pair_density == WallPairDensity::Fluid,
                 n0: self.consts.n0,
                 re,
             };

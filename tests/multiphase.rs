@@ -326,11 +326,11 @@ fn per_phase_walls_refuse_more_density_classes_than_they_carry() {
 }
 
 /// Known gap: in 3D no wall rule holds the two layers at rest over 0.3 s at the case's step
-/// (largest speed 0.58 m/s with `"fluid"`, 0.90 with `"harmonic"`, 0.047 with `"nearest"`,
-/// which blows up at dt = 1e-5 s, 0.022 with `"per_phase"`, the default for these two
-/// densities; docs/validation.md, "Two layers at rest").
+/// (largest speed 0.58 m/s with the default `"fluid"`, 0.90 with `"harmonic"`, 0.047 with
+/// `"nearest"`, which blows up at dt = 1e-5 s, 0.022 with `"per_phase"`; docs/validation.md,
+/// "Two layers at rest").
 #[test]
-#[ignore = "known gap: oil under air in a walled 3D tank moves at up to 0.022 m/s with the default wall rule, per_phase (docs/validation.md)"]
+#[ignore = "known gap: oil under air in a walled 3D tank moves at up to 0.58 m/s with the default wall rule (docs/validation.md)"]
 fn layers_at_rest_3d_stay_at_rest() {
     let v = layers_max_speed("layers_at_rest_3d.toml", "mp_layers_3d", 0.0, &[]);
     assert!(v < 0.01, "max speed {v} m/s (limit 0.01)");
