@@ -106,8 +106,46 @@ pub struct PpeSystem {
     pub particle_of: Vec<u32>,
 }
 
-/// Rows of one chunk: counts, columns, values, diagonal, right-hand side.
-type RowsChunk = (Vec<u32>, Vec<u32>, Vec<f64>, Vec<f64>, Vec<f64>);
+/// Rows of one chunk: each row's entry count, the columns and values, the diagonal and the
+/// right-hand side.
+struct RowsChunk {
+    counts: Vec<u32>,
+    cols: Vec<u32>,
+    vals: Vec<f64>,
+    diag: Vec<f64>,
+    rhs: Vec<f64>,
+}
+
+/// Builds rows 0..nrows in parallel chunks of 1024 consecutive rows: `row(r, cols, vals)`
+/// appends row r's off-diagonal entries and returns its diagonal and right-hand side.
+fn build_rows<F>(nrows: usize, row: F) -> Vec<RowsChunk>
+where
+    F: Fn(usize, &mut Vec<u32>, &mut Vec<f64>) -> (f64, f64) + Sync,
+{
+    const CHUNK: usize = 1024;
+    (0..nrows.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|ch| {
+            let lo = ch * CHUNK;
+            let hi = (lo + CHUNK).min(nrows);
+            let mut c = RowsChunk {
+                counts: Vec::with_capacity(hi - lo),
+                cols: Vec::with_capacity((hi - lo) * 48),
+                vals: Vec::with_capacity((hi - lo) * 48),
+                diag: Vec::with_capacity(hi - lo),
+                rhs: Vec::with_capacity(hi - lo),
+            };
+            for r in lo..hi {
+                let before = c.cols.len();
+                let (d, b) = row(r, &mut c.cols, &mut c.vals);
+                c.counts.push((c.cols.len() - before) as u32);
+                c.diag.push(d);
+                c.rhs.push(b);
+            }
+            c
+        })
+        .collect()
+}
 
 /// True where particle i carries a pressure unknown.
 #[inline(always)]
@@ -139,57 +177,39 @@ impl PpeSystem {
                 self.row_of[g] = (nrows + g - n_owned) as u32;
             }
         }
-        const CHUNK: usize = 1024;
-        let nchunk = nrows.div_ceil(CHUNK);
         let re = prm.re;
         let dt2 = prm.dt * prm.dt;
         let row_of = &self.row_of;
         let particle_of = &self.particle_of;
-        let parts: Vec<RowsChunk> = (0..nchunk)
-            .into_par_iter()
-            .map(|c| {
-                let lo = c * CHUNK;
-                let hi = (lo + CHUNK).min(nrows);
-                let mut counts = Vec::with_capacity(hi - lo);
-                let mut cols = Vec::with_capacity((hi - lo) * 48);
-                let mut vals = Vec::with_capacity((hi - lo) * 48);
-                let mut diag = Vec::with_capacity(hi - lo);
-                let mut rhs = Vec::with_capacity(hi - lo);
-                for &pr in &particle_of[lo..hi] {
-                    let i = pr as usize;
-                    let rho_i = inp.rho[i];
-                    let mut d = prm.alpha / dt2;
-                    let before = cols.len();
-                    list.for_each_within(i, inp.pos, re, |j, _, _, w| {
-                        if inp.kind[j] == Kind::Dummy {
-                            return;
-                        }
-                        let b = super::beta(
-                            rho_i,
-                            inp.rho[j],
-                            prm.wall_fluid_density && inp.kind[i] == Kind::Wall,
-                            prm.wall_fluid_density && inp.kind[j] == Kind::Wall,
-                        );
-                        let coef = prm.c_lap * b * prm.laplacian.pair(w);
-                        d += coef;
-                        let cj = row_of[j];
-                        if cj != u32::MAX {
-                            cols.push(cj);
-                            vals.push(-coef);
-                        }
-                    });
-                    counts.push((cols.len() - before) as u32);
-                    diag.push(d);
-                    let mut dn = inp.n[i] / prm.n0 - 1.0;
-                    if !prm.wall_suction && inp.kind[i] == Kind::Wall {
-                        dn = dn.max(0.0);
-                    }
-                    let s = prm.div_weight * inp.div[i] / prm.dt - prm.pnd_weight / dt2 * dn;
-                    rhs.push(-s);
+        let parts = build_rows(nrows, |r, cols, vals| {
+            let i = particle_of[r] as usize;
+            let rho_i = inp.rho[i];
+            let mut d = prm.alpha / dt2;
+            list.for_each_within(i, inp.pos, re, |j, _, _, w| {
+                if inp.kind[j] == Kind::Dummy {
+                    return;
                 }
-                (counts, cols, vals, diag, rhs)
-            })
-            .collect();
+                let b = super::beta(
+                    rho_i,
+                    inp.rho[j],
+                    prm.wall_fluid_density && inp.kind[i] == Kind::Wall,
+                    prm.wall_fluid_density && inp.kind[j] == Kind::Wall,
+                );
+                let coef = prm.c_lap * b * prm.laplacian.pair(w);
+                d += coef;
+                let cj = row_of[j];
+                if cj != u32::MAX {
+                    cols.push(cj);
+                    vals.push(-coef);
+                }
+            });
+            let mut dn = inp.n[i] / prm.n0 - 1.0;
+            if !prm.wall_suction && inp.kind[i] == Kind::Wall {
+                dn = dn.max(0.0);
+            }
+            let s = prm.div_weight * inp.div[i] / prm.dt - prm.pnd_weight / dt2 * dn;
+            (d, -s)
+        });
         self.gather_rows(parts);
     }
 
@@ -203,15 +223,15 @@ impl PpeSystem {
         m.diag.clear();
         self.rhs.clear();
         let mut acc = 0usize;
-        for (counts, cols, vals, diag, rhs) in &parts {
-            for &c in counts {
-                acc += c as usize;
+        for c in &parts {
+            for &k in &c.counts {
+                acc += k as usize;
                 m.row_ptr.push(acc);
             }
-            m.cols.extend_from_slice(cols);
-            m.vals.extend_from_slice(vals);
-            m.diag.extend_from_slice(diag);
-            self.rhs.extend_from_slice(rhs);
+            m.cols.extend_from_slice(&c.cols);
+            m.vals.extend_from_slice(&c.vals);
+            m.diag.extend_from_slice(&c.diag);
+            self.rhs.extend_from_slice(&c.rhs);
         }
     }
 }
@@ -520,96 +540,79 @@ impl PpeSystem {
                 ppr.rho_class[c as usize]
             }
         };
-        const CHUNK: usize = 1024;
-        let parts: Vec<RowsChunk> = (0..nrows.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|ch| {
-                let lo = ch * CHUNK;
-                let hi = (lo + CHUNK).min(nrows);
-                let mut counts = Vec::with_capacity(hi - lo);
-                let mut cols = Vec::with_capacity((hi - lo) * 48);
-                let mut vals = Vec::with_capacity((hi - lo) * 48);
-                let mut diag = Vec::with_capacity(hi - lo);
-                let mut rhs = Vec::with_capacity(hi - lo);
-                for r in lo..hi {
-                    let i = particle_of[r] as usize;
-                    let c = rc[r];
-                    let is_wall = inp.kind[i] == Kind::Wall;
-                    // A fluid row's own density (smoothed where that is on); its class's
-                    // density toward walls, as a wall row's.
-                    let rho_i = if is_wall { rho_of(c, i) } else { inp.rho[i] };
-                    let rho_c = rho_of(c, i);
-                    let mut d = prm.alpha / dt2;
-                    let mut hydro = 0.0;
-                    let before = cols.len();
-                    list.for_each_within(i, inp.pos, re, |j, _, _, w| {
-                        let (col, b) = match (inp.kind[j], is_wall) {
-                            (Kind::Dummy, _) => return,
-                            (Kind::Fluid, false) => (row_of[j], 2.0 / (rho_i + inp.rho[j])),
-                            (Kind::Fluid, true) => {
-                                if c == NO_CLASS || ppr.class[j] != c {
-                                    return; // another phase's fluid is not this row's
-                                }
-                                (row_of[j], 2.0 / (rho_i + rho_i))
-                            }
-                            // A fluid of class c sees wall j's class-c row, with its own
-                            // density.
-                            (Kind::Wall, false) => (
-                                ppr.row_for(row_of, inp.kind, j, c).unwrap_or(u32::MAX),
-                                2.0 / (rho_c + rho_c),
-                            ),
-                            // Wall to wall: rows of one class, or a dry wall and the
-                            // other's primary row.
-                            (Kind::Wall, true) => {
-                                let pj = ppr.primary[j];
-                                let link = if c == NO_CLASS {
-                                    Some((row_of[j], pj))
-                                } else if pj == NO_CLASS {
-                                    (c == ppr.primary[i]).then_some((row_of[j], NO_CLASS))
-                                } else {
-                                    ppr.row_for(row_of, inp.kind, j, c).map(|col| (col, c))
-                                };
-                                let Some((col, cj)) = link else {
-                                    return;
-                                };
-                                if col == u32::MAX {
-                                    return;
-                                }
-                                (col, 2.0 / (rho_i + rho_of(cj, j)))
-                            }
+        let parts = build_rows(nrows, |r, cols, vals| {
+            let i = particle_of[r] as usize;
+            let c = rc[r];
+            let is_wall = inp.kind[i] == Kind::Wall;
+            // A fluid row's own density (smoothed where that is on); its class's
+            // density toward walls, as a wall row's.
+            let rho_i = if is_wall { rho_of(c, i) } else { inp.rho[i] };
+            let rho_c = rho_of(c, i);
+            let mut d = prm.alpha / dt2;
+            let mut hydro = 0.0;
+            list.for_each_within(i, inp.pos, re, |j, _, _, w| {
+                let (col, b) = match (inp.kind[j], is_wall) {
+                    (Kind::Dummy, _) => return,
+                    (Kind::Fluid, false) => (row_of[j], 2.0 / (rho_i + inp.rho[j])),
+                    (Kind::Fluid, true) => {
+                        if c == NO_CLASS || ppr.class[j] != c {
+                            return; // another phase's fluid is not this row's
+                        }
+                        (row_of[j], 2.0 / (rho_i + rho_i))
+                    }
+                    // A fluid of class c sees wall j's class-c row, with its own
+                    // density.
+                    (Kind::Wall, false) => (
+                        ppr.row_for(row_of, inp.kind, j, c).unwrap_or(u32::MAX),
+                        2.0 / (rho_c + rho_c),
+                    ),
+                    // Wall to wall: rows of one class, or a dry wall and the
+                    // other's primary row.
+                    (Kind::Wall, true) => {
+                        let pj = ppr.primary[j];
+                        let link = if c == NO_CLASS {
+                            Some((row_of[j], pj))
+                        } else if pj == NO_CLASS {
+                            (c == ppr.primary[i]).then_some((row_of[j], NO_CLASS))
+                        } else {
+                            ppr.row_for(row_of, inp.kind, j, c).map(|col| (col, c))
                         };
-                        let coef = prm.c_lap * b * prm.laplacian.pair(w);
-                        d += coef;
-                        if col != u32::MAX {
-                            cols.push(col);
-                            vals.push(-coef);
-                            if is_wall && c != NO_CLASS {
-                                let mut gd = 0.0;
-                                for k in 0..D {
-                                    gd += ppr.g[k] * (inp.pos[j][k] - inp.pos[i][k]);
-                                }
-                                hydro += coef * gd;
-                            }
+                        let Some((col, cj)) = link else {
+                            return;
+                        };
+                        if col == u32::MAX {
+                            return;
                         }
-                    });
-                    counts.push((cols.len() - before) as u32);
-                    diag.push(d);
-                    let mut dn = inp.n[i] / prm.n0 - 1.0;
-                    if !prm.wall_suction && is_wall {
-                        dn = dn.max(0.0);
+                        (col, 2.0 / (rho_i + rho_of(cj, j)))
                     }
-                    let mut s = prm.div_weight * inp.div[i] / prm.dt - prm.pnd_weight / dt2 * dn;
+                };
+                let coef = prm.c_lap * b * prm.laplacian.pair(w);
+                d += coef;
+                if col != u32::MAX {
+                    cols.push(col);
+                    vals.push(-coef);
                     if is_wall && c != NO_CLASS {
-                        let wsum: f64 = weight[i * nc..(i + 1) * nc].iter().sum();
-                        if wsum > 0.0 {
-                            s *= weight[i * nc + c as usize] / wsum;
+                        let mut gd = 0.0;
+                        for k in 0..D {
+                            gd += ppr.g[k] * (inp.pos[j][k] - inp.pos[i][k]);
                         }
+                        hydro += coef * gd;
                     }
-                    rhs.push(-s - rho_i * hydro);
                 }
-                (counts, cols, vals, diag, rhs)
-            })
-            .collect();
+            });
+            let mut dn = inp.n[i] / prm.n0 - 1.0;
+            if !prm.wall_suction && is_wall {
+                dn = dn.max(0.0);
+            }
+            let mut s = prm.div_weight * inp.div[i] / prm.dt - prm.pnd_weight / dt2 * dn;
+            if is_wall && c != NO_CLASS {
+                let wsum: f64 = weight[i * nc..(i + 1) * nc].iter().sum();
+                if wsum > 0.0 {
+                    s *= weight[i * nc + c as usize] / wsum;
+                }
+            }
+            (d, -s - rho_i * hydro)
+        });
         self.gather_rows(parts);
         pp.row_class = row_class;
     }
