@@ -289,7 +289,7 @@ pub struct PerPhase {
     /// Number of ghost particles at the assembly (their columns precede the ghost extras).
     pub n_ghosts: usize,
     /// The pressure of each wall and dummy particle, owned and ghost, as each class sees
-    /// it: `rho_class.len()` values per particle (`Simulation::scatter_pressure`).
+    /// it: `rho_class.len()` values per particle (`Simulation::scatter_class_pressures`).
     pub class_p: Vec<f64>,
     /// Scratch of the assembly, kept between steps: each particle's fluid weight per class,
     /// and each row's class.
