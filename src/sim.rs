@@ -1336,6 +1336,14 @@ impl<const D: usize> Simulation<D> {
             wall_suction: self.wall_suction(),
             wall_fluid_density: self.case.walls.pair_density == WallPairDensity::Fluid,
         };
+        let inp = PpeInputs {
+            pos: &self.p.pos,
+            kind: &self.p.kind,
+            rho: &self.rho,
+            surface: &self.surface,
+            n: &self.nd,
+            div: &self.div,
+        };
         if let Some(pp) = self.per_phase.as_mut() {
             // Per-phase walls: each owned wall's classes, then the ghosts' from their owners.
             timers.time(Phase::Assembly, || {
@@ -1348,14 +1356,6 @@ impl<const D: usize> Simulation<D> {
                         NO_CLASS
                     }
                 }));
-                let inp = PpeInputs {
-                    pos: &self.p.pos,
-                    kind: &self.p.kind,
-                    rho: &self.rho,
-                    surface: &self.surface,
-                    n: &self.nd,
-                    div: &self.div,
-                };
                 pp.classify(&inp, n_owned, &self.list, re);
             });
             timers.time(Phase::Halo, || {
@@ -1363,20 +1363,14 @@ impl<const D: usize> Simulation<D> {
             });
         }
         timers.time(Phase::Assembly, || {
-            let inp = PpeInputs {
-                pos: &self.p.pos,
-                kind: &self.p.kind,
-                rho: &self.rho,
-                surface: &self.surface,
-                n: &self.nd,
-                div: &self.div,
-            };
             if let Some(pp) = self.per_phase.as_mut() {
                 self.ppe
                     .assemble_per_phase(&inp, n_owned, &self.list, &prm, pp);
             } else {
                 self.ppe.assemble(&inp, n_owned, &self.list, &prm);
             }
+        });
+        timers.time(Phase::Assembly, || {
             self.ppe_pure_neumann = if self.closed_domain && prm.alpha == 0.0 {
                 self.project_rhs(comm)
             } else {
