@@ -95,10 +95,18 @@ pub struct Physics {
     /// or "arithmetic" mean of the dynamic viscosities (src/viscosity.rs).
     #[serde(default = "default_viscosity_mean")]
     pub viscosity_mean: String,
+    /// The viscous stress where the viscosity varies: "laplacian" (default), div(mu grad u)
+    /// alone; "full", div(mu (grad u + grad u^T)), which adds (grad u)^T grad(mu) at the
+    /// interfaces between fluids of different dynamic viscosity (src/viscosity.rs).
+    #[serde(default = "default_viscous_stress")]
+    pub viscous_stress: String,
 }
 
 fn default_viscosity_mean() -> String {
     "harmonic".into()
+}
+fn default_viscous_stress() -> String {
+    "laplacian".into()
 }
 
 impl Default for Physics {
@@ -107,6 +115,7 @@ impl Default for Physics {
             gravity: Vec::new(),
             density_smoothing: false,
             viscosity_mean: default_viscosity_mean(),
+            viscous_stress: default_viscous_stress(),
         }
     }
 }
@@ -518,6 +527,11 @@ pub struct ShiftingCfg {
     /// as the step shrinks. Unset: A at every step.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dt: Option<f64>,
+    /// How a shifted particle's velocity follows its shift: "carry" (the default), kept as it
+    /// was (the velocity field moves with the shift); "taylor", corrected to its new position
+    /// by the velocity gradient, du = grad(u) dr.
+    #[serde(default = "default_shifting_velocity")]
+    pub velocity: String,
 }
 
 impl ShiftingCfg {
@@ -536,6 +550,9 @@ fn default_shifting_model() -> String {
 fn default_shifting_coefficient() -> f64 {
     0.05
 }
+fn default_shifting_velocity() -> String {
+    "carry".into()
+}
 
 impl Default for ShiftingCfg {
     fn default() -> Self {
@@ -543,6 +560,7 @@ impl Default for ShiftingCfg {
             model: default_shifting_model(),
             coefficient: default_shifting_coefficient(),
             dt: None,
+            velocity: default_shifting_velocity(),
         }
     }
 }
@@ -1263,6 +1281,7 @@ impl Case {
         crate::pressure::SourceScheme::from_name(&p.source)?;
         crate::pressure::LaplacianScheme::from_name(&p.laplacian)?;
         crate::viscosity::ViscosityMean::from_name(&self.physics.viscosity_mean)?;
+        crate::viscosity::ViscousStress::from_name(&self.physics.viscous_stress)?;
         let c = &self.collision;
         if !(c.distance > 0.0 && c.distance < 1.0) {
             return Err(inv(
@@ -1373,6 +1392,15 @@ impl Case {
                 format!(
                     "unknown model \"{}\"; available: \"off\", \"lind\"",
                     sh.model
+                ),
+            ));
+        }
+        if !["taylor", "carry"].contains(&sh.velocity.as_str()) {
+            return Err(inv(
+                "shifting.velocity".into(),
+                format!(
+                    "unknown rule \"{}\"; available: \"taylor\", \"carry\"",
+                    sh.velocity
                 ),
             ));
         }

@@ -11,10 +11,18 @@
 //! taken from the colour of its own fluid), so phases do not mix. Particles on or next to a
 //! free surface against void are not shifted (their number density is deficient by the void,
 //! not by disorder). A shift of more than 0.2 d_p is capped at 0.2 d_p.
+//!
+//! A shifted particle keeps its velocity by default (`shifting.velocity = "carry"`), so that
+//! the velocity field itself is displaced by the shift. `"taylor"` corrects it to its new
+//! position by the velocity gradient, du = grad(u)_i dr (Lind et al. correct the carried
+//! fields so), with the gradient corrected by the moment matrix of the fluid neighbours so
+//! that a linear field moves exactly.
 
 use crate::neighbor::NeighborList;
 use crate::particles::Kind;
 use crate::Vector;
+
+type Matrix<const D: usize> = nalgebra::SMatrix<f64, D, D>;
 
 #[derive(Debug, Clone, Copy)]
 pub struct Shifting {
@@ -22,6 +30,7 @@ pub struct Shifting {
     pub dp: f64,
     pub re: f64,
     pub n0: f64,
+    pub velocity: ShiftVelocity,
 }
 
 impl Shifting {
@@ -70,6 +79,64 @@ impl Shifting {
         }
         dr
     }
+
+    /// The velocity change of owned fluid particle i shifted by dr (`shifting.velocity =
+    /// "taylor"`): the first-order Taylor expansion of the velocity field to the particle's new
+    /// position, du = grad(u)_i dr (Lind et al. 2012 correct the carried fields so), with the
+    /// gradient over the fluid neighbours, corrected by their moment matrix
+    /// M = sum r_ij (x) r_ij w / r^2 so that it is exact for a linear field on any neighbour
+    /// set (a wall's neighbourhood, an interface): grad(u)_i = [sum (u_j - u_i) (x) r_ij w / r^2]
+    /// M^-1. Where M is singular or its inverse is out of bounds (a diagonal of (M / n0)^-1
+    /// outside (0, 4 d), twice a half neighbourhood's), the MPS gradient
+    /// (d / n0) sum (u_j - u_i) (x) r_ij w / r^2 is taken.
+    #[inline(always)]
+    pub fn velocity_change<const D: usize>(
+        &self,
+        i: usize,
+        dr: &Vector<D>,
+        pos: &[Vector<D>],
+        vel: &[Vector<D>],
+        kind: &[Kind],
+        list: &NeighborList,
+    ) -> Vector<D> {
+        if dr.norm_squared() == 0.0 {
+            return Vector::<D>::zeros();
+        }
+        let mut g = Matrix::<D>::zeros();
+        let mut m = Matrix::<D>::zeros();
+        let ui = vel[i];
+        list.for_each_within(i, pos, self.re, |j, rij, r2, w| {
+            if kind[j] == Kind::Fluid {
+                g += (vel[j] - ui) * rij.transpose() * (w / r2);
+                m += rij * rij.transpose() * (w / r2);
+            }
+        });
+        let d = D as f64;
+        let inv = (m / self.n0)
+            .try_inverse()
+            .filter(|c| (0..D).all(|k| c[(k, k)] > 0.0 && c[(k, k)] < 4.0 * d))
+            .unwrap_or_else(|| Matrix::<D>::identity() * d);
+        g * (inv * dr) / self.n0
+    }
+}
+
+/// How a shifted particle's velocity follows its shift (`shifting.velocity`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShiftVelocity {
+    /// The particle keeps its velocity: the velocity field moves with the shift.
+    Carry,
+    /// First-order Taylor correction to the new position (`Shifting::velocity_change`).
+    Taylor,
+}
+
+impl ShiftVelocity {
+    pub fn from_name(name: &str) -> ShiftVelocity {
+        if name == "taylor" {
+            ShiftVelocity::Taylor
+        } else {
+            ShiftVelocity::Carry
+        }
+    }
 }
 
 #[cfg(test)]
@@ -96,6 +163,7 @@ mod tests {
             dp,
             re,
             n0,
+            velocity: ShiftVelocity::Taylor,
         };
         let mut pos =
             Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[-0.01, -0.01], &[0.01, 0.01]);
@@ -131,5 +199,58 @@ mod tests {
         surf[c] = true;
         let dr = sh.shift(c, &pos, &kind, &one, &surf, &list);
         assert_eq!(dr, Vector::<2>::zeros());
+    }
+
+    #[test]
+    fn the_taylor_velocity_follows_a_linear_field_exactly_inside_and_at_a_wall() {
+        let dp = 0.001;
+        let re = 2.1 * dp;
+        let n0 = LatticeConstants::compute::<2>(Lattice::Hex, dp, re).n0;
+        let sh = Shifting {
+            coefficient: 0.2,
+            dp,
+            re,
+            n0,
+            velocity: ShiftVelocity::Taylor,
+        };
+        let mut pos =
+            Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[-0.01, -0.01], &[0.01, 0.01]);
+        // Stir the lattice so that no symmetry helps.
+        for (k, x) in pos.iter_mut().enumerate() {
+            let a = k as f64 * 2.399;
+            *x += Vector::<2>::new(a.cos(), a.sin()) * (0.1 * dp);
+        }
+        let n = pos.len();
+        // The particles below y = -0.004 are walls: the fluid neighbourhood is cut there.
+        let kind: Vec<Kind> = pos
+            .iter()
+            .map(|x| {
+                if x[1] < -0.004 {
+                    Kind::Wall
+                } else {
+                    Kind::Fluid
+                }
+            })
+            .collect();
+        let g = Matrix::<2>::new(3.0, -1.5, 0.5, 2.0);
+        let u0 = Vector::<2>::new(0.2, -0.1);
+        let vel: Vec<Vector<2>> = pos.iter().map(|x| u0 + g * x).collect();
+        let list = list_of(&pos, re);
+        let dr = Vector::<2>::new(0.03 * dp, -0.02 * dp);
+        let mut checked = 0;
+        for i in (0..n).filter(|&i| kind[i] == Kind::Fluid && pos[i].norm() < 0.006) {
+            let du = sh.velocity_change(i, &dr, &pos, &vel, &kind, &list);
+            let exact = g * dr;
+            assert!(
+                (du - exact).norm() < 1e-9 * exact.norm(),
+                "du {du:?} against {exact:?} at {:?}",
+                pos[i]
+            );
+            checked += 1;
+        }
+        assert!(checked > 50, "{checked} particles checked");
+        // No shift, no change; and the carried rule is the caller's (no change either).
+        let du = sh.velocity_change(0, &Vector::<2>::zeros(), &pos, &vel, &kind, &list);
+        assert_eq!(du, Vector::<2>::zeros());
     }
 }

@@ -29,11 +29,11 @@ use crate::pressure::{
     self, GradientScheme, LaplacianScheme, PpeParams, Preconditioner, SourceScheme,
 };
 use crate::scene::{Scene, SceneCounts};
-use crate::shifting::Shifting;
+use crate::shifting::{ShiftVelocity, Shifting};
 use crate::surface_tension::{PotentialTension, TensionInputs};
 use crate::timers::{Phase, Timers, PHASES};
 use crate::timestep::DtLimits;
-use crate::viscosity::{ViscosityMean, ViscosityModel};
+use crate::viscosity::{ViscosityMean, ViscosityModel, ViscousStress};
 use crate::walls::WallFriction;
 use crate::Vector;
 
@@ -154,6 +154,15 @@ impl CaseReport {
                 mean.name(),
                 crate::timestep::viscous_nu(case, mean)
             );
+            println!(
+                "stress of the viscous term: {}",
+                if case.physics.viscous_stress == "full" {
+                    "div(mu (grad u + grad u^T)), the transpose term at the interfaces \
+                     (physics.viscous_stress = \"full\")"
+                } else {
+                    "div(mu grad u), the Laplacian alone (physics.viscous_stress = \"laplacian\")"
+                }
+            );
         }
         if !case.walls.faces.is_empty() {
             println!(
@@ -218,6 +227,14 @@ impl CaseReport {
                     sh.model, sh.coefficient
                 ),
             }
+            println!(
+                "shifting: velocity {}",
+                if sh.velocity == "taylor" {
+                    "corrected to the new position, du = grad(u) dr (shifting.velocity = \"taylor\")"
+                } else {
+                    "carried unchanged (shifting.velocity = \"carry\")"
+                }
+            );
         }
         let col = &case.collision;
         if col.enabled {
@@ -426,6 +443,8 @@ pub struct Simulation<const D: usize> {
     laplacian: LaplacianScheme,
     /// Pair viscosity between fluids (`physics.viscosity_mean`).
     viscosity_mean: ViscosityMean,
+    /// `physics.viscous_stress`.
+    viscous_stress: ViscousStress,
     c_ppe: f64,
     precond: Preconditioner,
     /// The unknowns' boxes of the global coarse space (`two_level_additive` only) and the
@@ -526,6 +545,7 @@ impl<const D: usize> Simulation<D> {
             g[k] = gv[k];
         }
         let viscosity_mean = ViscosityMean::from_name(&case.physics.viscosity_mean)?;
+        let viscous_stress = ViscousStress::from_name(&case.physics.viscous_stress)?;
         let nu_max = crate::timestep::viscous_nu(&case, viscosity_mean);
         let phases = Phases::from_case(&case);
         let csf = if case.surface_tension.model == "csf" {
@@ -640,6 +660,7 @@ impl<const D: usize> Simulation<D> {
                 dp,
                 re,
                 n0: consts.n0,
+                velocity: ShiftVelocity::from_name(&case.shifting.velocity),
             }),
             normals: Vec::new(),
             band: Vec::new(),
@@ -677,6 +698,7 @@ impl<const D: usize> Simulation<D> {
             source,
             laplacian,
             viscosity_mean,
+            viscous_stress,
             c_ppe,
             precond,
             collision,
@@ -1149,7 +1171,8 @@ impl<const D: usize> Simulation<D> {
             let tension = self.tension.as_ref();
             let friction = &self.friction;
             let (band, sigma) = (&self.band, &self.sigma);
-            let visc = ViscosityModel::Laplacian(self.viscosity_mean);
+            let visc =
+                ViscosityModel::Laplacian(self.viscosity_mean, self.viscous_stress, self.consts.n0);
             self.scratch[..n_owned]
                 .par_iter_mut()
                 .enumerate()
@@ -1532,9 +1555,14 @@ impl<const D: usize> Simulation<D> {
                 coefficient: self.case.shifting.coefficient_at(dt),
                 ..sh
             };
+            let taylor = sh.velocity == ShiftVelocity::Taylor;
             timers.time(Phase::Halo, || {
                 self.halo
-                    .forward_vectors(comm, n_owned, &mut self.p.pos, true)
+                    .forward_vectors(comm, n_owned, &mut self.p.pos, true);
+                if taylor {
+                    self.halo
+                        .forward_vectors(comm, n_owned, &mut self.p.vel, false);
+                }
             });
             timers.time(Phase::Correct, || {
                 let (pos, kind, fluid, surface, list) = (
@@ -1555,6 +1583,23 @@ impl<const D: usize> Simulation<D> {
                             Vector::<D>::zeros()
                         };
                     });
+                if taylor {
+                    let (vel, shift) = (&self.p.vel, &self.scratch);
+                    self.scratch_dx[..n_owned]
+                        .par_iter_mut()
+                        .enumerate()
+                        .with_min_len(MIN_LEN)
+                        .for_each(|(i, du)| {
+                            *du = if kind[i] == Kind::Fluid {
+                                sh.velocity_change(i, &shift[i], pos, vel, kind, list)
+                            } else {
+                                Vector::<D>::zeros()
+                            };
+                        });
+                    for i in 0..n_owned {
+                        self.p.vel[i] += self.scratch_dx[i];
+                    }
+                }
                 for i in 0..n_owned {
                     let dr = self.scratch[i];
                     self.p.pos[i] += dr;

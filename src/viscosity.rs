@@ -4,6 +4,14 @@
 //! (`physics.viscosity_mean`: harmonic 2 mu_i mu_j / (mu_i + mu_j) by default, or
 //! arithmetic (mu_i + mu_j) / 2) and mu_ij = mu_i against walls (no slip, or free slip on
 //! the faces of `walls.slip`: walls.rs). Within one fluid both means are mu_i.
+//!
+//! The Laplacian is div(mu grad u), the whole viscous stress of an incompressible fluid where
+//! mu is uniform. Where it varies, the stress div(mu (grad u + grad u^T)) has one more term,
+//! (grad u)^T grad(mu) (div u = 0): at an interface it carries the jump of the normal viscous
+//! stress, 2 [mu] du_n/dn, that resists the interface's stretching. `physics.viscous_stress =
+//! "full"` adds it (`ViscosityModel::transpose_term`); `"laplacian"` (the default) leaves it
+//! out. It is computed only on particles that have a fluid neighbour of another dynamic
+//! viscosity, so a case of one viscosity runs bit for bit as without it.
 
 use crate::error::CaseError;
 use crate::neighbor::NeighborList;
@@ -60,9 +68,37 @@ impl ViscosityMean {
     }
 }
 
+/// Which viscous stress the explicit term carries (`physics.viscous_stress`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ViscousStress {
+    /// div(mu grad u): the Laplacian with the pair viscosities.
+    Laplacian,
+    /// div(mu (grad u + grad u^T)): the Laplacian plus (grad u)^T grad(mu).
+    Full,
+}
+
+impl ViscousStress {
+    pub fn from_name(name: &str) -> Result<ViscousStress, CaseError> {
+        match name {
+            "laplacian" => Ok(ViscousStress::Laplacian),
+            "full" => Ok(ViscousStress::Full),
+            other => Err(CaseError::Invalid {
+                key: "physics.viscous_stress".into(),
+                msg: format!(
+                    "unknown viscous stress \"{other}\"; available: \"laplacian\", \"full\""
+                ),
+            }),
+        }
+    }
+}
+
+type Matrix<const D: usize> = nalgebra::SMatrix<f64, D, D>;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ViscosityModel {
-    Laplacian(ViscosityMean),
+    /// The MPS Laplacian with the pair mean; with `ViscousStress::Full` plus the transpose
+    /// term where the viscosity varies (n0 of the lattice for its gradients).
+    Laplacian(ViscosityMean, ViscousStress, f64),
 }
 
 impl ViscosityModel {
@@ -83,23 +119,85 @@ impl ViscosityModel {
         walls: &WallFriction<D>,
     ) -> Vector<D> {
         match self {
-            ViscosityModel::Laplacian(mean) => {
+            ViscosityModel::Laplacian(mean, stress, n0) => {
                 let mu_i = mu[i];
-                if mu_i == 0.0 && mean == ViscosityMean::Harmonic {
+                let full = stress == ViscousStress::Full;
+                if mu_i == 0.0 && mean == ViscosityMean::Harmonic && !full {
                     return Vector::<D>::zeros();
                 }
                 let ui = vel[i];
                 let mut a = Vector::<D>::zeros();
+                let mut varies = false;
                 list.for_each_within(i, pos, re, |j, _, _, w| {
                     if kind[j] == Kind::Fluid {
                         a += (vel[j] - ui) * (mean.of(mu_i, mu[j]) * w);
+                        varies |= mu[j] != mu_i;
                     } else {
                         a += walls.difference(&pos[j], vel[j], ui) * (mu_i * w);
                     }
                 });
-                a * (c_lap / rho[i])
+                let a = a * (c_lap / rho[i]);
+                if full && varies {
+                    a + Self::transpose_term(i, pos, vel, kind, mu, rho, list, re, n0)
+                } else {
+                    a
+                }
             }
         }
+    }
+
+    /// (grad u)^T grad(mu) / rho_m at particle i, which has a fluid neighbour of another
+    /// viscosity: both gradients over the fluid neighbours, corrected by their moment matrix
+    /// M = sum r_ij (x) r_ij w / r^2 (exact for linear fields on the one-sided neighbourhood
+    /// of an interface; the MPS gradient (d / n0) sum ... where M is singular), and rho_m =
+    /// (rho_i + rho_o) / 2 with rho_o the w-weighted density of the neighbours of another
+    /// viscosity: the density-scaled form of the CSF (csf.rs), so that the gas side of a
+    /// gas/liquid interface gets the liquid side's acceleration, not the liquid's force over
+    /// its own density (which flings it off at 1:1000). Summed over a band that straddles the
+    /// interface, the force is the same as with rho_i.
+    #[allow(clippy::too_many_arguments)]
+    pub fn transpose_term<const D: usize>(
+        i: usize,
+        pos: &[Vector<D>],
+        vel: &[Vector<D>],
+        kind: &[Kind],
+        mu: &[f64],
+        rho: &[f64],
+        list: &NeighborList,
+        re: f64,
+        n0: f64,
+    ) -> Vector<D> {
+        let (mu_i, ui) = (mu[i], vel[i]);
+        let mut g = Matrix::<D>::zeros();
+        let mut m = Matrix::<D>::zeros();
+        let mut gmu = Vector::<D>::zeros();
+        let (mut rho_o, mut w_o) = (0.0, 0.0);
+        list.for_each_within(i, pos, re, |j, rij, r2, w| {
+            if kind[j] == Kind::Fluid {
+                let f = w / r2;
+                g += (vel[j] - ui) * rij.transpose() * f;
+                m += rij * rij.transpose() * f;
+                let dmu = mu[j] - mu_i;
+                if dmu != 0.0 {
+                    gmu += rij * (dmu * f);
+                    rho_o += rho[j] * w;
+                    w_o += w;
+                }
+            }
+        });
+        if w_o == 0.0 {
+            return Vector::<D>::zeros();
+        }
+        let d = D as f64;
+        let inv = (m / n0)
+            .try_inverse()
+            .filter(|c| (0..D).all(|k| c[(k, k)] > 0.0 && c[(k, k)] < 2.0 * d))
+            .unwrap_or_else(|| Matrix::<D>::identity() * d);
+        // grad(u) = g inv / n0 (row a: the gradient of u_a), grad(mu) = inv gmu / n0.
+        let grad_u = g * inv / n0;
+        let grad_mu = inv * gmu / n0;
+        let rho_m = 0.5 * (rho[i] + rho_o / w_o);
+        grad_u.transpose() * grad_mu / rho_m
     }
 }
 
@@ -161,7 +259,7 @@ mod tests {
         let acc = |mean| -> Vec<Vector<2>> {
             (0..n)
                 .map(|i| {
-                    ViscosityModel::Laplacian(mean)
+                    ViscosityModel::Laplacian(mean, ViscousStress::Laplacian, consts.n0)
                         .acceleration(i, &pos, &vel, &kind, &mu, &rho, &list, c_lap, re, &walls)
                 })
                 .collect()
@@ -212,5 +310,85 @@ mod tests {
         let (gh, ga) = (gain(&h), gain(&a));
         assert!(gh > 0.0, "harmonic: {gh}");
         assert!((ga / gh - 5.5 * 11.0 / 20.0).abs() < 1e-9, "{ga} / {gh}");
+    }
+
+    /// The transpose term on Hysing's two fluids across a flat interface y = 0.4 (mu 10 below,
+    /// 1 above): in a pure shear u = (gamma (y - 0.4), 0) it vanishes (grad(mu) is normal to
+    /// the interface and u_y does not vary), so the full stress changes nothing there; in a
+    /// stretching u = eps (x, -y) it carries the jump of the normal viscous stress, whose
+    /// integral across the interface is [mu] (grad u)^T n = (0, 9 eps) per unit length: the
+    /// particles' summed force rho V a over a stretch of the interface gives it within 5%.
+    /// Away from the interface the full stress is the Laplacian bit for bit.
+    #[test]
+    fn the_full_stress_carries_the_normal_stress_jump_and_nothing_in_shear() {
+        let case = Case::from_str_with(include_str!("../cases/hysing_2d.toml"), &[])
+            .expect("the Hysing case parses");
+        let walls = WallFriction::<2>::new(&case).expect("walls");
+        let dp = 0.01;
+        let re = 2.1 * dp;
+        let consts = LatticeConstants::compute::<2>(Lattice::Hex, dp, re);
+        let c_lap = 4.0 / (consts.lambda * consts.n0);
+        let pos = Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[0.3, 0.3], &[0.5, 0.5]);
+        let n = pos.len();
+        let ids: Vec<u64> = (0..n as u64).collect();
+        let grid = CellGrid::build(&pos, &ids, re);
+        let mut list = NeighborList::default();
+        build_list(&pos, n, re, &grid, &mut list, |_| true);
+        let kind = vec![Kind::Fluid; n];
+        let upper: Vec<bool> = pos.iter().map(|p| p[1] > 0.4).collect();
+        let rho: Vec<f64> = upper
+            .iter()
+            .map(|&u| if u { 100.0 } else { 1000.0 })
+            .collect();
+        let mu: Vec<f64> = upper.iter().map(|&u| if u { 1.0 } else { 10.0 }).collect();
+        let model = |stress| ViscosityModel::Laplacian(ViscosityMean::Harmonic, stress, consts.n0);
+        let acc = |vel: &[Vector<2>], stress, i| {
+            model(stress).acceleration(i, &pos, vel, &kind, &mu, &rho, &list, c_lap, re, &walls)
+        };
+        // The middle of the patch, clear of its edges.
+        let inner = |p: &Vector<2>| p[0] >= 0.35 && p[0] < 0.45 && (p[1] - 0.4).abs() < 0.06;
+        let eps = 2.0;
+        let gamma = 3.0;
+        let stretch: Vec<Vector<2>> = pos
+            .iter()
+            .map(|p| Vector::<2>::new(eps * p[0], -eps * p[1]))
+            .collect();
+        let shear: Vec<Vector<2>> = pos
+            .iter()
+            .map(|p| Vector::<2>::new(gamma * (p[1] - 0.4), 0.0))
+            .collect();
+        let volume = dp * dp * 3f64.sqrt() / 2.0;
+        let mut force = Vector::<2>::zeros();
+        let (mut same, mut differ) = (0, 0);
+        for i in (0..n).filter(|&i| inner(&pos[i])) {
+            let extra =
+                acc(&stretch, ViscousStress::Full, i) - acc(&stretch, ViscousStress::Laplacian, i);
+            force += extra * (rho[i] * volume);
+            let sh = acc(&shear, ViscousStress::Full, i) - acc(&shear, ViscousStress::Laplacian, i);
+            assert!(sh.norm() < 1e-9, "shear: {sh:?} at {:?}", pos[i]);
+            if extra == Vector::<2>::zeros() {
+                same += 1;
+            } else {
+                differ += 1;
+            }
+        }
+        let expected = 9.0 * eps * 0.1;
+        assert!(
+            force[0].abs() < 1e-6 * expected,
+            "tangential force {force:?}"
+        );
+        assert!(
+            (force[1] / expected - 1.0).abs() < 0.05,
+            "normal force {} against {expected}",
+            force[1]
+        );
+        assert!(
+            same > 20 && differ > 20,
+            "{same} away from the interface, {differ} at it"
+        );
+        assert!(ViscousStress::from_name("symmetric")
+            .unwrap_err()
+            .to_string()
+            .contains("physics.viscous_stress"));
     }
 }

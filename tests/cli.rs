@@ -54,6 +54,14 @@ fn impossible_values_name_the_key() {
             "physics.viscosity_mean=\"geometric\"",
             "unknown viscosity mean \"geometric\"",
         ),
+        (
+            "physics.viscous_stress=\"symmetric\"",
+            "unknown viscous stress \"symmetric\"; available: \"laplacian\", \"full\"",
+        ),
+        (
+            "shifting.velocity=\"interpolate\"",
+            "`shifting.velocity` unknown rule \"interpolate\"",
+        ),
     ];
     for (set, want) in cases {
         let e = Case::from_str_with(&base_case(), &[set.to_string()])
@@ -280,6 +288,18 @@ fn check_prints_the_viscosity_mean_and_its_viscous_limit() {
     assert!((secs(&limit_a) / 4.8077e-3 - 1.0).abs() < 1e-3, "{limit_a}");
     let (one, _) = run("dam_break_2d.toml", &[]);
     assert!(one.is_empty(), "one fluid: {one}");
+    // The stress of the viscous term: the case's full stress, and the Laplacian on request.
+    let stress = |sets: &[&str]| -> String {
+        check_output("hysing_2d.toml", sets)
+            .lines()
+            .find(|l| l.starts_with("stress of the viscous term"))
+            .unwrap_or_default()
+            .to_string()
+    };
+    let full = stress(&[]);
+    assert!(full.contains("grad u^T"), "{full}");
+    let lap = stress(&["physics.viscous_stress=\"laplacian\""]);
+    assert!(lap.contains("the Laplacian alone"), "{lap}");
 }
 
 #[test]
@@ -846,7 +866,7 @@ fn the_two_level_preconditioners_solve_the_same_flow_in_fewer_iterations() {
 
 #[test]
 fn shifting_dt_scales_the_shift_of_a_run() {
-    // The Hysing bubble at h = 1/40 (shifting A = 0.4), 20 steps: with shifting.dt far above
+    // The Hysing bubble at h = 1/40 (shifting A = 0.1), 20 steps: with shifting.dt far above
     // the step the shift all but vanishes, and the particles end where they do with shifting
     // off; with shifting.dt at or below the step the run is the one with A at every step.
     let run = |name: &str, sets: &[&str]| {

@@ -113,15 +113,16 @@ fn frequent_rebalancing_on_four_ranks_matches_one_rank() {
 
 #[test]
 fn shifting_and_free_slip_on_two_ranks_match_one_rank() {
-    // The Hysing bubble: particle shifting at the ghosts' corrected positions, free-slip
-    // side walls.
+    // The Hysing bubble: particle shifting at the ghosts' corrected positions (and, with the
+    // Taylor-corrected velocity, at their corrected velocities), free-slip side walls, the
+    // full viscous stress of the case at the interface.
     compare_with(
         "hysing_2d.toml",
         "equiv_hysing",
         2,
         60,
         0.025,
-        &["particles.spacing=0.025"],
+        &["particles.spacing=0.025", "shifting.velocity=\"taylor\""],
     );
 }
 
