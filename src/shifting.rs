@@ -153,8 +153,9 @@ mod tests {
         list
     }
 
-    #[test]
-    fn shifting_leaves_a_lattice_alone_spreads_a_cluster_and_keeps_interfaces() {
+    /// d_p = 1 mm, the shifting (A = 0.2) of the hex lattice at r_e = 2.1 d_p, and a hex
+    /// patch [-0.01, 0.01]^2 of it.
+    fn hex_patch() -> (f64, Shifting, Vec<Vector<2>>) {
         let dp = 0.001;
         let re = 2.1 * dp;
         let n0 = LatticeConstants::compute::<2>(Lattice::Hex, dp, re).n0;
@@ -165,15 +166,20 @@ mod tests {
             n0,
             velocity: ShiftVelocity::Taylor,
         };
-        let mut pos =
-            Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[-0.01, -0.01], &[0.01, 0.01]);
+        let pos = Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[-0.01, -0.01], &[0.01, 0.01]);
+        (dp, sh, pos)
+    }
+
+    #[test]
+    fn shifting_leaves_a_lattice_alone_spreads_a_cluster_and_keeps_interfaces() {
+        let (dp, sh, mut pos) = hex_patch();
         let n = pos.len();
         let kind = vec![Kind::Fluid; n];
         let surface = vec![false; n];
         let inner = |x: &Vector<2>| x.norm() < 0.005;
         // A perfect lattice of one fluid: no shift.
         let one = vec![0i32; n];
-        let list = list_of(&pos, re);
+        let list = list_of(&pos, sh.re);
         for i in (0..n).filter(|&i| inner(&pos[i])) {
             let dr = sh.shift(i, &pos, &kind, &one, &surface, &list);
             assert!(dr.norm() < 1e-12 * dp, "shift {dr:?} on the lattice");
@@ -183,7 +189,7 @@ mod tests {
             .min_by(|&a, &b| pos[a].norm().total_cmp(&pos[b].norm()))
             .unwrap();
         pos[c][0] += 0.3 * dp;
-        let list = list_of(&pos, re);
+        let list = list_of(&pos, sh.re);
         let dr = sh.shift(c, &pos, &kind, &one, &surface, &list);
         assert!(dr[0] < -0.01 * dp, "shift {dr:?} of the displaced particle");
         // Two fluids meeting above the displaced particle's row: it moves along the interface
@@ -203,18 +209,7 @@ mod tests {
 
     #[test]
     fn the_taylor_velocity_follows_a_linear_field_exactly_inside_and_at_a_wall() {
-        let dp = 0.001;
-        let re = 2.1 * dp;
-        let n0 = LatticeConstants::compute::<2>(Lattice::Hex, dp, re).n0;
-        let sh = Shifting {
-            coefficient: 0.2,
-            dp,
-            re,
-            n0,
-            velocity: ShiftVelocity::Taylor,
-        };
-        let mut pos =
-            Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[-0.01, -0.01], &[0.01, 0.01]);
+        let (dp, sh, mut pos) = hex_patch();
         // Stir the lattice so that no symmetry helps.
         for (k, x) in pos.iter_mut().enumerate() {
             let a = k as f64 * 2.399;
@@ -235,7 +230,7 @@ mod tests {
         let g = Matrix::<2>::new(3.0, -1.5, 0.5, 2.0);
         let u0 = Vector::<2>::new(0.2, -0.1);
         let vel: Vec<Vector<2>> = pos.iter().map(|x| u0 + g * x).collect();
-        let list = list_of(&pos, re);
+        let list = list_of(&pos, sh.re);
         let dr = Vector::<2>::new(0.03 * dp, -0.02 * dp);
         let mut checked = 0;
         for i in (0..n).filter(|&i| kind[i] == Kind::Fluid && pos[i].norm() < 0.006) {

@@ -226,32 +226,82 @@ mod tests {
         assert!(e.contains("physics.viscosity_mean"), "{e}");
     }
 
+    /// A hex patch [0.3, 0.5]^2 (d_p = 0.01) of Hysing's two fluids meeting across y = 0.4:
+    /// rho 1000 / 100 and mu 10 / 1 below / above, with the Hysing case's walls.
+    struct Patch {
+        walls: WallFriction<2>,
+        dp: f64,
+        re: f64,
+        consts: LatticeConstants,
+        c_lap: f64,
+        pos: Vec<Vector<2>>,
+        n: usize,
+        list: NeighborList,
+        kind: Vec<Kind>,
+        upper: Vec<bool>,
+        rho: Vec<f64>,
+        mu: Vec<f64>,
+    }
+
+    impl Patch {
+        fn new() -> Patch {
+            let case = Case::from_str_with(include_str!("../cases/hysing_2d.toml"), &[])
+                .expect("the Hysing case parses");
+            let walls = WallFriction::<2>::new(&case).expect("walls");
+            let dp = 0.01;
+            let re = 2.1 * dp;
+            let consts = LatticeConstants::compute::<2>(Lattice::Hex, dp, re);
+            let c_lap = 4.0 / (consts.lambda * consts.n0);
+            let pos = Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[0.3, 0.3], &[0.5, 0.5]);
+            let n = pos.len();
+            let ids: Vec<u64> = (0..n as u64).collect();
+            let grid = CellGrid::build(&pos, &ids, re);
+            let mut list = NeighborList::default();
+            build_list(&pos, n, re, &grid, &mut list, |_| true);
+            let kind = vec![Kind::Fluid; n];
+            let upper: Vec<bool> = pos.iter().map(|p| p[1] > 0.4).collect();
+            let rho: Vec<f64> = upper
+                .iter()
+                .map(|&u| if u { 100.0 } else { 1000.0 })
+                .collect();
+            let mu: Vec<f64> = upper.iter().map(|&u| if u { 1.0 } else { 10.0 }).collect();
+            Patch {
+                walls,
+                dp,
+                re,
+                consts,
+                c_lap,
+                pos,
+                n,
+                list,
+                kind,
+                upper,
+                rho,
+                mu,
+            }
+        }
+    }
+
     /// Two fluids of Hysing's bubble (rho 1000 / 100, mu 10 / 1) meet across a flat
     /// interface on a hex patch with a shear flow: the pair forces are equal and opposite
     /// under both means (the sum of m a vanishes), the arithmetic mean exchanges more
     /// momentum across the interface, and within one fluid both give the same.
     #[test]
     fn both_means_conserve_momentum_and_the_arithmetic_couples_the_interface_more() {
-        let case = Case::from_str_with(include_str!("../cases/hysing_2d.toml"), &[])
-            .expect("the Hysing case parses");
-        let walls = WallFriction::<2>::new(&case).expect("walls");
-        let dp = 0.01;
-        let re = 2.1 * dp;
-        let consts = LatticeConstants::compute::<2>(Lattice::Hex, dp, re);
-        let c_lap = 4.0 / (consts.lambda * consts.n0);
-        let pos = Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[0.3, 0.3], &[0.5, 0.5]);
-        let n = pos.len();
-        let ids: Vec<u64> = (0..n as u64).collect();
-        let grid = CellGrid::build(&pos, &ids, re);
-        let mut list = NeighborList::default();
-        build_list(&pos, n, re, &grid, &mut list, |_| true);
-        let kind = vec![Kind::Fluid; n];
-        let upper: Vec<bool> = pos.iter().map(|p| p[1] > 0.4).collect();
-        let rho: Vec<f64> = upper
-            .iter()
-            .map(|&u| if u { 100.0 } else { 1000.0 })
-            .collect();
-        let mu: Vec<f64> = upper.iter().map(|&u| if u { 1.0 } else { 10.0 }).collect();
+        let Patch {
+            walls,
+            re,
+            consts,
+            c_lap,
+            pos,
+            n,
+            list,
+            kind,
+            upper,
+            rho,
+            mu,
+            ..
+        } = Patch::new();
         let vel: Vec<Vector<2>> = pos
             .iter()
             .map(|p| Vector::<2>::new(3.0 * (p[1] - 0.4) + (40.0 * p[0]).sin(), 0.0))
@@ -321,26 +371,20 @@ mod tests {
     /// Away from the interface the full stress is the Laplacian bit for bit.
     #[test]
     fn the_full_stress_carries_the_normal_stress_jump_and_nothing_in_shear() {
-        let case = Case::from_str_with(include_str!("../cases/hysing_2d.toml"), &[])
-            .expect("the Hysing case parses");
-        let walls = WallFriction::<2>::new(&case).expect("walls");
-        let dp = 0.01;
-        let re = 2.1 * dp;
-        let consts = LatticeConstants::compute::<2>(Lattice::Hex, dp, re);
-        let c_lap = 4.0 / (consts.lambda * consts.n0);
-        let pos = Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[0.3, 0.3], &[0.5, 0.5]);
-        let n = pos.len();
-        let ids: Vec<u64> = (0..n as u64).collect();
-        let grid = CellGrid::build(&pos, &ids, re);
-        let mut list = NeighborList::default();
-        build_list(&pos, n, re, &grid, &mut list, |_| true);
-        let kind = vec![Kind::Fluid; n];
-        let upper: Vec<bool> = pos.iter().map(|p| p[1] > 0.4).collect();
-        let rho: Vec<f64> = upper
-            .iter()
-            .map(|&u| if u { 100.0 } else { 1000.0 })
-            .collect();
-        let mu: Vec<f64> = upper.iter().map(|&u| if u { 1.0 } else { 10.0 }).collect();
+        let Patch {
+            walls,
+            dp,
+            re,
+            consts,
+            c_lap,
+            pos,
+            n,
+            list,
+            kind,
+            rho,
+            mu,
+            ..
+        } = Patch::new();
         let model = |stress| ViscosityModel::Laplacian(ViscosityMean::Harmonic, stress, consts.n0);
         let acc = |vel: &[Vector<2>], stress, i| {
             model(stress).acceleration(i, &pos, vel, &kind, &mu, &rho, &list, c_lap, re, &walls)
