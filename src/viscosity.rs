@@ -131,7 +131,7 @@ impl ViscosityModel {
                 list.for_each_within(i, pos, re, |j, _, _, w| {
                     if kind[j] == Kind::Fluid {
                         a += (vel[j] - ui) * (mean.of(mu_i, mu[j]) * w);
-                        varies |= mu[j] != mu_i;
+                        varies |= full && mu[j] != mu_i;
                     } else {
                         a += walls.difference(&pos[j], vel[j], ui) * (mu_i * w);
                     }
