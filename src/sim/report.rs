@@ -1,0 +1,400 @@
+//! What `mpsflow check` prints and the start-up banner of a run: the case report.
+
+use super::Simulation;
+
+use crate::comm::{Comm, Reduce};
+use crate::config::{Case, WallPairDensity};
+use crate::lattice::{Lattice, LatticeConstants};
+use crate::particles::Particles;
+use crate::pressure::{LaplacianScheme, Preconditioner};
+use crate::scene::SceneCounts;
+use crate::timestep::DtLimits;
+use crate::viscosity::ViscosityMean;
+
+/// What `mpsflow check` reports, and the start-up banner of a run.
+#[derive(Debug, Clone)]
+pub struct CaseReport {
+    pub counts: SceneCounts,
+    pub lattice: Lattice,
+    pub consts: LatticeConstants,
+    pub limits: DtLimits,
+    pub memory_bytes: usize,
+    pub fluid_names: Vec<String>,
+    pub particle_volume: f64,
+    /// The surface-tension calibration: S (the plane sum of phi) and the pair tensions.
+    pub tension: Option<TensionReport>,
+    /// The PPE Laplacian and its constant C [1/m^2].
+    pub laplacian: (LaplacianScheme, f64),
+    /// A wall particle's number-density deficit pulls (`Simulation::wall_suction`).
+    pub wall_suction: bool,
+}
+
+#[derive(Debug, Clone)]
+pub struct TensionReport {
+    /// "potential" or "csf".
+    pub model: &'static str,
+    /// CSF: (fluid, surface energy sigma' [N/m]).
+    pub energies: Vec<(String, f64)>,
+    /// Bulk threshold and outer-layer number density of the band.
+    pub n_b: f64,
+    pub n_1: f64,
+    /// Band sum S [m in 3D, m^2 in 2D].
+    pub band_sum: f64,
+    /// (fluid a, fluid b, sigma_ab [N/m], share carried by a [N/m]); a == b: against void.
+    pub pairs: Vec<(String, String, f64, f64)>,
+}
+
+impl CaseReport {
+    pub fn print(&self, case: &Case) {
+        let dp = case.particles.spacing;
+        println!(
+            "case \"{}\": {}D, lattice {}, d_p = {dp} m, r_e = {} d_p",
+            case.name,
+            case.dim,
+            self.lattice.name(),
+            case.particles.support
+        );
+        println!(
+            "lattice constants (interior particle): n0 = {:.4}, N0 = {}, lambda = {:.4} d_p^2",
+            self.consts.n0,
+            self.consts.count0,
+            self.consts.lambda / (dp * dp)
+        );
+        if let Some(name) = &case.preset {
+            let set: Vec<String> = crate::preset::effective(case)
+                .into_iter()
+                .map(|(k, v, from_preset)| {
+                    let by = if from_preset { "" } else { " (the case's own)" };
+                    format!("{k} = {v}{by}")
+                })
+                .collect();
+            println!("preset: {name}: {}", set.join(", "));
+        }
+        let (lap, c) = self.laplacian;
+        println!(
+            "PPE Laplacian: {} (C = {:.4} / d_p^2)",
+            lap.name(),
+            c * dp * dp
+        );
+        let pr = &case.pressure;
+        match pr.gamma_dt {
+            Some(t) => println!(
+                "PPE source: {}, gamma = {} at dt = {t:e} s, scaled by (dt / {t:e} s)^2 (at most 1)",
+                pr.source, pr.gamma
+            ),
+            None => println!("PPE source: {}, gamma = {} at every step", pr.source, pr.gamma),
+        }
+        let precond = Preconditioner::from_name(&pr.preconditioner).ok();
+        let bits = match (pr.reproducible, precond) {
+            (true, Some(Preconditioner::Jacobi | Preconditioner::TwoLevelAdditive)) => {
+                "results bit-identical on any number of ranks and threads"
+            }
+            (true, _) => "results depend on the number of ranks, not of threads",
+            (false, _) => "f64 sums: results bit-identical for a given number of ranks",
+        };
+        println!(
+            "CG: preconditioner {}, tolerance {:e}; {bits}",
+            pr.preconditioner, pr.tolerance
+        );
+        let mus: Vec<f64> = case
+            .fluids
+            .iter()
+            .filter(|f| !f.is_void())
+            .map(|f| f.density * f.viscosity)
+            .collect();
+        if let (Ok(mean), true) = (
+            ViscosityMean::from_name(&case.physics.viscosity_mean),
+            mus.iter().any(|&m| m != mus[0]),
+        ) {
+            println!(
+                "viscosity between fluids: {} mean of the dynamic viscosities; the viscous \
+                 limit takes nu = {:.4e} m^2/s (half a neighbourhood across the stiffest pair)",
+                mean.name(),
+                crate::timestep::viscous_nu(case, mean)
+            );
+            println!(
+                "stress of the viscous term: {}",
+                if case.physics.viscous_stress == "full" {
+                    "div(mu (grad u + grad u^T)), the transpose term at the interfaces \
+                     (physics.viscous_stress = \"full\")"
+                } else {
+                    "div(mu grad u), the Laplacian alone (physics.viscous_stress = \"laplacian\")"
+                }
+            );
+        }
+        if !case.walls.faces.is_empty() {
+            println!(
+                "walls: {}",
+                if case.walls.suction {
+                    "a wall's number-density deficit pulls, as seed eq. 9 has it (walls.suction \
+                     = true)"
+                } else if self.wall_suction {
+                    "a wall's number-density deficit pulls, as seed eq. 9 has it (no free-surface \
+                     judgement: particles fill the domain)"
+                } else {
+                    "a wall's number-density term keeps its compression part only (free \
+                     surface judged, walls.suction = false)"
+                }
+            );
+            if case.fluids.len() > 1 {
+                println!(
+                    "walls: density in the pair coefficient: {}",
+                    match case.walls.pair_density {
+                        WallPairDensity::Fluid => {
+                            "each fluid neighbour's own (walls.pair_density = \"fluid\")"
+                        }
+                        WallPairDensity::Harmonic => {
+                            "the harmonic mean of the wall's fluid neighbours' \
+                             (walls.pair_density = \"harmonic\")"
+                        }
+                        WallPairDensity::Nearest => {
+                            "the wall's nearest fluid neighbour's \
+                             (walls.pair_density = \"nearest\")"
+                        }
+                        WallPairDensity::PerPhase => {
+                            "each phase's own, with one wall pressure per phase \
+                             (walls.pair_density = \"per_phase\")"
+                        }
+                    }
+                );
+            }
+        }
+        let on = |b: bool| if b { "on" } else { "off" };
+        println!(
+            "pressure gradient: {}, correction {} (on free-surface particles: {}); free surface \
+             beta = {}{}",
+            pr.gradient,
+            on(pr.gradient_correction),
+            on(pr.gradient_correction && case.surface_correction()),
+            pr.surface_beta,
+            if pr.surface_density > 0.0 {
+                format!(", or n < {} n0", pr.surface_density)
+            } else {
+                String::new()
+            }
+        );
+        let sh = &case.shifting;
+        if sh.model != "off" {
+            match sh.dt {
+                Some(t) => println!(
+                    "shifting: {}, A = {} at dt = {t:e} s, scaled by dt / {t:e} s (at most 1)",
+                    sh.model, sh.coefficient
+                ),
+                None => println!(
+                    "shifting: {}, A = {} at every step",
+                    sh.model, sh.coefficient
+                ),
+            }
+            println!(
+                "shifting: velocity {}",
+                if sh.velocity == "taylor" {
+                    "corrected to the new position, du = grad(u) dr (shifting.velocity = \"taylor\")"
+                } else {
+                    "carried unchanged (shifting.velocity = \"carry\")"
+                }
+            );
+        }
+        let col = &case.collision;
+        if col.enabled {
+            println!(
+                "collision: distance {} d_p, restitution {}, overlap push {}",
+                col.distance,
+                col.restitution,
+                if col.overlap > 0.0 {
+                    format!("to {} d_p", col.overlap)
+                } else {
+                    "off".to_string()
+                }
+            );
+        } else {
+            println!("collision: off");
+        }
+        println!("particles:");
+        for (name, n) in self.fluid_names.iter().zip(&self.counts.per_fluid) {
+            println!("  fluid {name:<16} {n:>12}");
+        }
+        println!("  wall                   {:>12}", self.counts.wall);
+        println!("  dummy                  {:>12}", self.counts.dummy);
+        println!("  total                  {:>12}", self.total());
+        println!(
+            "volume per particle: {:.4e} m^{}",
+            self.particle_volume, case.dim
+        );
+        println!(
+            "memory estimate: {:.1} MiB ({:.0} bytes per particle)",
+            self.memory_bytes as f64 / (1 << 20) as f64,
+            self.memory_bytes as f64 / self.total().max(1) as f64
+        );
+        let l = &self.limits;
+        let show = |x: f64| {
+            if x.is_finite() {
+                format!("{x:.3e} s")
+            } else {
+                "none".to_string()
+            }
+        };
+        if let Some(t) = self.tension.as_ref().filter(|t| t.model == "csf") {
+            println!("surface tension (CSF, Brackbill et al. 1992): surface energies sigma' (sigma_ab = sigma'_a + sigma'_b)");
+            for (a, e) in &t.energies {
+                println!("  {a:<33} sigma' {e:.4e} N/m");
+            }
+            for (a, b, sigma, _) in t.pairs.iter().filter(|p| p.0 != p.1) {
+                println!("  {:<33} sigma {sigma:.4e} N/m", format!("{a} / {b}"));
+            }
+        }
+        if let Some(t) = self.tension.as_ref().filter(|t| t.model == "potential") {
+            let unit = if case.dim == 3 { "m" } else { "m^2" };
+            println!(
+                "surface tension (potential model): band below n = {:.4} (outer layer {:.4}), band sum S = {:.4e} {unit} = {:.4} d_p^{}, C = sigma / S = {:.4e} sigma",
+                t.n_b,
+                t.n_1,
+                t.band_sum,
+                t.band_sum / dp.powi(4 - case.dim as i32),
+                4 - case.dim,
+                1.0 / t.band_sum
+            );
+            for (a, b, sigma, share) in &t.pairs {
+                if a == b {
+                    println!("  {a:<33} sigma {sigma:.4e} N/m against void");
+                } else {
+                    println!(
+                        "  {:<33} sigma {sigma:.4e} N/m, carried {share:.4e} by {a}, {:.4e} by {b}",
+                        format!("{a} / {b}"),
+                        sigma - share
+                    );
+                }
+            }
+        }
+        println!("time-step limits:");
+        println!("  CFL (at rest: none)    {}", show(l.cfl));
+        println!("  viscous                {}", show(l.viscous));
+        println!("  body force             {}", show(l.body_force));
+        println!("  capillary              {}", show(l.capillary));
+        println!("  dt_max                 {}", show(l.dt_max));
+        println!(
+            "  derived dt             {} (set by {})",
+            show(l.dt()),
+            l.binding()
+        );
+    }
+
+    pub fn total(&self) -> usize {
+        self.counts.per_fluid.iter().sum::<usize>() + self.counts.wall + self.counts.dummy
+    }
+}
+
+/// Estimated bytes per particle of all solver arrays, given the neighbours per particle.
+fn bytes_per_particle<const D: usize>(neighbours: f64) -> f64 {
+    // The per-particle arrays of every run: partner_local, rho, mu, nd, div, surface, scratch.
+    let arrays = Particles::<D>::BYTES_PER_PARTICLE + 4 + 8 + 8 + 8 + 8 + 1 + 8 * D;
+    let list = 8.0 + 4.0 * neighbours;
+    let matrix = 8.0 + 12.0 * neighbours + 8.0 + 8.0 + 8.0 + 4.0;
+    let cg = 5.0 * 8.0;
+    arrays as f64 + list + matrix + cg
+}
+
+impl<const D: usize> Simulation<D> {
+    /// Counts over all ranks. Collective.
+    pub fn report(&self, comm: &Comm) -> CaseReport {
+        let mut scene_counts = SceneCounts::of(&self.p, self.case.fluids.len());
+        for c in scene_counts.per_fluid.iter_mut() {
+            *c = comm.sum_u64(*c as u64) as usize;
+        }
+        scene_counts.wall = comm.sum_u64(scene_counts.wall as u64) as usize;
+        scene_counts.dummy = comm.sum_u64(scene_counts.dummy as u64) as usize;
+        let owned = comm.sum_u64(self.p.n_owned as u64);
+        let nb = comm.sum_u64(self.list.indices.len() as u64) as f64 / owned.max(1) as f64;
+        let n = owned as usize;
+        CaseReport {
+            counts: scene_counts,
+            lattice: self.lattice,
+            consts: self.consts,
+            limits: DtLimits::new(&self.case, 0.0, self.nu_max, self.g.norm()),
+            memory_bytes: (bytes_per_particle::<D>(nb) * n as f64) as usize,
+            fluid_names: self
+                .case
+                .fluids
+                .iter()
+                .map(|f| {
+                    if f.is_void() {
+                        format!("{} (void)", f.name)
+                    } else {
+                        f.name.clone()
+                    }
+                })
+                .collect(),
+            particle_volume: self.volume,
+            laplacian: (self.laplacian, self.c_ppe),
+            tension: self
+                .csf
+                .as_ref()
+                .map(|c| {
+                    let ph = &self.phases;
+                    let mut pairs = Vec::new();
+                    for (a, b) in ph.pairs() {
+                        {
+                            pairs.push((
+                                ph.names[a].clone(),
+                                ph.names[b].clone(),
+                                ph.pair_tension(a, b),
+                                0.0,
+                            ));
+                        }
+                    }
+                    TensionReport {
+                        model: "csf",
+                        energies: c
+                            .energies
+                            .iter()
+                            .map(|&(a, e)| {
+                                let names: Vec<&str> = (0..ph.len())
+                                    .filter(|&f| c.phase[f] == a)
+                                    .map(|f| ph.names[f].as_str())
+                                    .collect();
+                                (names.join(" + "), e)
+                            })
+                            .collect(),
+                        n_b: 0.0,
+                        n_1: 0.0,
+                        band_sum: 0.0,
+                        pairs,
+                    }
+                })
+                .or_else(|| {
+                    self.tension.as_ref().map(|t| {
+                        let ph = &self.phases;
+                        let mut pairs = Vec::new();
+                        for a in (0..ph.len()).filter(|&a| !ph.void[a]) {
+                            for b in (a..ph.len()).filter(|&b| !ph.void[b]) {
+                                let sigma = if a == b {
+                                    if ph.gas[a] {
+                                        0.0
+                                    } else {
+                                        self.case.fluids[a].surface_tension
+                                    }
+                                } else {
+                                    ph.pair_tension(a, b)
+                                };
+                                let share = if a == b { sigma } else { t.share(a, b) };
+                                pairs.push((
+                                    ph.names[a].clone(),
+                                    ph.names[b].clone(),
+                                    sigma,
+                                    share,
+                                ));
+                            }
+                        }
+                        TensionReport {
+                            model: "potential",
+                            energies: Vec::new(),
+                            n_b: t.n_b,
+                            n_1: t.band.n_1,
+                            band_sum: t.band.sum,
+                            pairs,
+                        }
+                    })
+                }),
+            wall_suction: self.wall_suction(),
+        }
+    }
+}

@@ -1,0 +1,249 @@
+//! The end-of-run summary (summary.toml and the printed table).
+
+use super::Simulation;
+
+use crate::comm::{Comm, Reduce};
+use crate::output::Output;
+use crate::particles::Kind;
+use crate::timers::{Phase, PHASES};
+
+/// End-of-run figures.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Summary {
+    pub wall_seconds: f64,
+    pub steps: u64,
+    pub time: f64,
+    pub particles: usize,
+    pub fluid_particles: usize,
+    pub ranks: usize,
+    pub threads: usize,
+    pub cg_mean_iterations: f64,
+    pub cg_max_iterations: usize,
+    pub cg_matvec_gbytes_per_s: f64,
+    pub neighbours_per_particle: f64,
+    /// Microseconds per particle-step, by phase key, plus "total" and "non_pressure".
+    pub us_per_particle_step: std::collections::BTreeMap<String, f64>,
+    pub snapshots: usize,
+    pub output_bytes: u64,
+    /// Times the slabs were re-cut.
+    pub rebalances: u64,
+    /// Particle-steps whose velocity the collision model changed.
+    pub collisions: u64,
+    /// Particle-steps the collision model moved apart from an overlapping neighbour.
+    pub overlap_pushes: u64,
+    pub per_rank: Vec<RankFigures>,
+}
+
+/// Figures of one rank, for the end-of-run summary.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct RankFigures {
+    pub rank: usize,
+    pub owned: usize,
+    pub ghosts: usize,
+    /// Mean over steps.
+    pub ghosts_mean: f64,
+    pub bytes_sent_per_step: f64,
+    pub halo_seconds: f64,
+    pub migration_seconds: f64,
+    pub reduction_seconds: f64,
+    pub reductions_per_step: f64,
+    /// Seconds building the coarse space of `two_level_additive` (part of the CG phase).
+    pub coarse_seconds: f64,
+    /// This rank's load (the sum of `Simulation::work`) over the mean.
+    pub load_ratio: f64,
+}
+
+impl Summary {
+    pub fn print(&self) {
+        println!("---- mpsflow summary ----");
+        println!(
+            "wall time {} ({:.2} s), {} steps to t = {:.6} s, ranks: {}, threads per rank: {}",
+            fmt_secs(self.wall_seconds),
+            self.wall_seconds,
+            self.steps,
+            self.time,
+            self.ranks,
+            self.threads
+        );
+        println!(
+            "particles {} ({} fluid), {:.1} neighbours per particle",
+            self.particles, self.fluid_particles, self.neighbours_per_particle
+        );
+        println!(
+            "CG iterations: mean {:.1}, max {}; matrix-vector product {:.2} GB/s",
+            self.cg_mean_iterations, self.cg_max_iterations, self.cg_matvec_gbytes_per_s
+        );
+        if let Some(r0) = self.per_rank.first().filter(|r| r.coarse_seconds > 0.0) {
+            println!(
+                "CG coarse set-up (two_level_additive, within the CG phase): {:.3} us per \
+                 particle-step on rank 0",
+                r0.coarse_seconds * 1e6 / (self.particles.max(1) as f64 * self.steps.max(1) as f64)
+            );
+        }
+        println!("time per particle-step by phase [us]:");
+        for ph in PHASES {
+            let v = self
+                .us_per_particle_step
+                .get(ph.key())
+                .copied()
+                .unwrap_or(0.0);
+            println!("  {:<18} {v:>9.3}", ph.name());
+        }
+        println!(
+            "  {:<18} {:>9.3}",
+            "outside pressure",
+            self.us_per_particle_step
+                .get("non_pressure")
+                .copied()
+                .unwrap_or(0.0)
+        );
+        println!(
+            "  {:<18} {:>9.3}",
+            "total",
+            self.us_per_particle_step
+                .get("total")
+                .copied()
+                .unwrap_or(0.0)
+        );
+        println!(
+            "collision model: {} velocity exchanges, {} overlap pushes (particle-steps)",
+            self.collisions, self.overlap_pushes
+        );
+        println!(
+            "output: {} snapshots, {:.1} MiB",
+            self.snapshots,
+            self.output_bytes as f64 / (1 << 20) as f64
+        );
+        if self.ranks > 1 {
+            println!("per rank ({} rebalances):", self.rebalances);
+            println!(
+                "  {:>4} {:>10} {:>9} {:>11} {:>12} {:>8} {:>10} {:>10} {:>9} {:>8} {:>6}",
+                "rank",
+                "owned",
+                "ghosts",
+                "ghosts mean",
+                "bytes/step",
+                "halo s",
+                "migrate s",
+                "reduce s",
+                "reduce/st",
+                "coarse s",
+                "load"
+            );
+            for r in &self.per_rank {
+                println!(
+                    "  {:>4} {:>10} {:>9} {:>11.0} {:>12.0} {:>8.3} {:>10.3} {:>10.3} {:>9.1} {:>8.3} {:>6.3}",
+                    r.rank,
+                    r.owned,
+                    r.ghosts,
+                    r.ghosts_mean,
+                    r.bytes_sent_per_step,
+                    r.halo_seconds,
+                    r.migration_seconds,
+                    r.reduction_seconds,
+                    r.reductions_per_step,
+                    r.coarse_seconds,
+                    r.load_ratio
+                );
+            }
+        }
+    }
+}
+
+pub fn fmt_secs(s: f64) -> String {
+    let s = s.max(0.0);
+    if s < 60.0 {
+        format!("{s:.1}s")
+    } else if s < 3600.0 {
+        format!("{}m{:02}s", (s / 60.0) as u64, (s % 60.0) as u64)
+    } else {
+        format!(
+            "{}h{:02}m",
+            (s / 3600.0) as u64,
+            ((s % 3600.0) / 60.0) as u64
+        )
+    }
+}
+
+impl<const D: usize> Simulation<D> {
+    pub(super) fn summary(&self, wall: f64, out: &Output, comm: &Comm) -> Summary {
+        let n = comm.sum_u64(self.p.n_owned as u64) as usize;
+        let nf = comm.sum_u64(self.p.count(Kind::Fluid) as u64) as usize;
+        let ps = (n as f64 * self.step.max(1) as f64).max(1.0);
+        let mut us = std::collections::BTreeMap::new();
+        let mut total = 0.0;
+        for ph in PHASES {
+            let s = comm.max(self.timers.seconds(ph));
+            total += s;
+            us.insert(ph.key().to_string(), s / ps * 1e6);
+        }
+        let pressure = comm.max(self.timers.seconds(Phase::Assembly))
+            + comm.max(self.timers.seconds(Phase::Cg));
+        us.insert("total".into(), total / ps * 1e6);
+        us.insert(
+            "non_pressure".into(),
+            (total - pressure - comm.max(self.timers.seconds(Phase::Output))) / ps * 1e6,
+        );
+        let steps = self.step.max(1) as f64;
+        let c = comm.counters.get();
+        let load = self.load();
+        let loads = comm.all_gather_f64(load);
+        let mean_load = loads.iter().sum::<f64>() / loads.len() as f64;
+        let mine = [
+            self.p.n_owned as f64,
+            self.halo.ghosts() as f64,
+            self.ghost_sum as f64 / (self.step + 1) as f64,
+            c.neighbour_bytes as f64 / steps,
+            self.timers.seconds(Phase::Halo),
+            self.timers.seconds(Phase::Migration),
+            c.reduction_seconds,
+            c.reductions as f64 / steps,
+            self.cg_coarse_s,
+        ];
+        let gathered: Vec<Vec<f64>> = mine.iter().map(|&v| comm.all_gather_f64(v)).collect();
+        let per_rank = (0..comm.size())
+            .map(|r| RankFigures {
+                rank: r,
+                owned: gathered[0][r] as usize,
+                ghosts: gathered[1][r] as usize,
+                ghosts_mean: gathered[2][r],
+                bytes_sent_per_step: gathered[3][r],
+                halo_seconds: gathered[4][r],
+                migration_seconds: gathered[5][r],
+                reduction_seconds: gathered[6][r],
+                reductions_per_step: gathered[7][r],
+                coarse_seconds: gathered[8][r],
+                load_ratio: if mean_load > 0.0 {
+                    loads[r] / mean_load
+                } else {
+                    1.0
+                },
+            })
+            .collect();
+        Summary {
+            wall_seconds: wall,
+            steps: self.step,
+            time: self.time,
+            particles: n,
+            fluid_particles: nf,
+            ranks: comm.size(),
+            threads: rayon::current_num_threads(),
+            cg_mean_iterations: self.cg_iter_sum as f64 / self.step.max(1) as f64,
+            cg_max_iterations: self.cg_iter_max,
+            cg_matvec_gbytes_per_s: if self.cg_matvec_s > 0.0 {
+                self.cg_matvec_bytes / self.cg_matvec_s / 1e9
+            } else {
+                0.0
+            },
+            neighbours_per_particle: comm.sum_u64(self.list.indices.len() as u64) as f64
+                / n.max(1) as f64,
+            us_per_particle_step: us,
+            snapshots: out.snapshots_written(),
+            output_bytes: out.bytes_written,
+            rebalances: self.rebalances,
+            collisions: comm.sum_u64(self.collided),
+            overlap_pushes: comm.sum_u64(self.pushed),
+            per_rank,
+        }
+    }
+}
