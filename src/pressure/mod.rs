@@ -12,6 +12,7 @@ pub mod laplacian;
 pub mod ppe;
 pub mod precond;
 pub mod skyline;
+pub mod step;
 
 pub use cg::{solve, CgStats};
 pub use coarse::Boxes;

@@ -4,37 +4,39 @@
 
 use rayon::prelude::*;
 
-use crate::collision::Collision;
 use crate::comm::{Comm, Reduce};
 use crate::config::{axis_names, Case, Face, WallPairDensity, WallSurface};
-use crate::csf::Csf;
 use crate::decomp::{Slabs, DUMMY_LOAD};
 use crate::error::SimError;
-use crate::halo::{migrate, Halo, Periodic};
-use crate::lattice::{Lattice, LatticeConstants};
-use crate::multiphase::{harmonic_density, nearest_density, smoothed_density, Phases};
-use crate::neighbor::{build_list, CellGrid, NeighborList};
-use crate::particles::{Kind, Particles, NO_PARTNER};
-use crate::pressure::cg::CgWork;
+use crate::halo::{migrate, Halo};
+use crate::multiphase::{harmonic_density, nearest_density, smoothed_density};
+use crate::neighbor::{build_list, CellGrid};
+use crate::particles::{Kind, NO_PARTNER};
 use crate::pressure::gradient::PressureGradient;
-use crate::pressure::ppe::{PerPhase, PpeInputs, PpeSystem, NO_CLASS};
-use crate::pressure::{
-    self, GradientScheme, LaplacianScheme, PpeParams, Preconditioner, SourceScheme,
-};
+use crate::pressure::ppe::{PerPhase, PpeInputs, NO_CLASS};
+use crate::pressure::{self, PpeParams, Preconditioner};
 use crate::shifting::{ShiftVelocity, Shifting};
-use crate::surface_tension::PotentialTension;
 use crate::timers::{Phase, Timers};
 use crate::timestep::DtLimits;
-use crate::viscosity::{ViscosityMean, ViscosityModel, ViscousStress};
-use crate::walls::WallFriction;
+use crate::viscosity::ViscosityModel;
 use crate::Vector;
 
+mod diagnostics;
+mod domain;
+mod models;
 mod report;
 mod restart;
 mod run;
 mod setup;
+mod state;
 mod stats;
 mod summary;
+
+use crate::pressure::step::PressureStep;
+use diagnostics::Diagnostics;
+use domain::Domain;
+use models::Models;
+use state::State;
 
 pub use report::{CaseReport, TensionReport};
 pub use run::RunOptions;
@@ -45,108 +47,30 @@ const REORDER_INTERVAL: u64 = 25;
 /// Minimum number of particles a rayon task handles.
 const MIN_LEN: usize = 256;
 
+/// One simulation on one rank: the case, and the parts a step works on. Each phase of the
+/// step (`advance`) is a function of the part that owns its data.
 pub struct Simulation<const D: usize> {
     case: Case,
-    p: Particles<D>,
-    /// Per-phase wall rows (`walls.pair_density = "per_phase"`).
-    per_phase: Option<PerPhase>,
-    /// Local index (owned or ghost) of each owned dummy's wall partner, else u32::MAX.
-    partner_local: Vec<u32>,
-    slabs: Slabs,
-    halo: Halo,
-    periodic: Periodic,
-    /// Global particle count (fixed).
-    total: u64,
-    /// Halo depth of wall particles (deep enough for every dummy to see its partner) and
-    /// of all others (r_e).
-    depth_wall: f64,
-    depth: f64,
-    rebalances: u64,
-    /// Particle-steps changed by the collision model: velocity exchanges, overlap pushes.
-    collided: u64,
-    pushed: u64,
-    ghost_sum: u64,
-    /// An error of rank 0's output, raised at the next agreement point.
-    pending: Option<SimError>,
-    /// Density of each particle: its fluid's, or smoothed where fluids meet.
-    rho: Vec<f64>,
-    /// The fluid density of each particle (walls: the first fluid's), when smoothing.
-    rho0: Vec<f64>,
-    mu: Vec<f64>,
-    phases: Phases,
-    tension: Option<PotentialTension>,
-    csf: Option<Csf>,
-    /// Which walls are free-slip (walls.rs).
-    friction: WallFriction<D>,
-    /// Particle shifting after the correction (shifting.rs), if on.
-    shifting: Option<Shifting>,
-    /// Colour normals of each of the CSF's fluids, on owned and ghost particles.
-    normals: Vec<Vec<Vector<D>>>,
-    /// Each particle's band weight and tension (`PotentialTension::particle_band`).
-    band: Vec<f64>,
-    sigma: Vec<f64>,
-    /// Interface particles of each fluid pair at the start (seed eq. 16's A0).
-    area0: Vec<u64>,
-    /// Every face is walled or periodic: without void inside, the PPE has no Dirichlet row
-    /// and fixes the pressure only up to a constant.
-    closed_domain: bool,
-    /// This step's PPE had no Dirichlet row (see `project_rhs`): its global row count.
-    ppe_pure_neumann: Option<u64>,
-    /// The free-surface judgement is on (`pressure.free_surface`).
-    free_surface: bool,
-    nd: Vec<f64>,
-    div: Vec<f64>,
-    surface: Vec<bool>,
-    scratch: Vec<Vector<D>>,
-    /// Collision displacements.
-    scratch_dx: Vec<Vector<D>>,
-    list: NeighborList,
-    ppe: PpeSystem,
-    cg_ws: CgWork,
-    x: Vec<f64>,
-    consts: LatticeConstants,
-    lattice: Lattice,
-    re: f64,
-    volume: f64,
-    g: Vector<D>,
-    faces: Vec<Face>,
-    nu_max: f64,
-    grad: GradientScheme,
-    source: SourceScheme,
-    /// The PPE's Laplacian and its constant C [1/m^2].
-    laplacian: LaplacianScheme,
-    /// Pair viscosity between fluids (`physics.viscosity_mean`).
-    viscosity_mean: ViscosityMean,
-    /// `physics.viscous_stress`.
-    viscous_stress: ViscousStress,
-    c_ppe: f64,
-    precond: Preconditioner,
-    /// The unknowns' boxes of the global coarse space (`two_level_additive` only) and the
-    /// side of the finest boxes [m].
-    boxes: pressure::Boxes,
-    box_side: f64,
-    collision: Option<Collision>,
-    pub time: f64,
-    pub step: u64,
-    pub timers: Timers,
-    cg_iter_sum: u64,
-    cg_iter_max: usize,
-    cg_matvec_s: f64,
-    cg_matvec_bytes: f64,
-    /// Seconds building the additive preconditioner's coarse space (within the CG phase).
-    cg_coarse_s: f64,
-    last_cg: (usize, f64),
-    last_dt: f64,
-    /// Copy the owned positions at this step's neighbour search (a checkpoint follows).
-    keep_search: bool,
-    search_copy: Vec<Vector<D>>,
+    clock: Clock,
+    domain: Domain<D>,
+    state: State<D>,
+    models: Models<D>,
+    pressure: PressureStep,
+    diag: Diagnostics,
+}
+
+/// Simulated time and step count.
+pub(crate) struct Clock {
+    pub(crate) time: f64,
+    pub(crate) step: u64,
+    pub(crate) last_dt: f64,
     /// Set by `restore`: where the run loop's output schedule resumes.
-    resume: Option<Resume>,
+    pub(crate) resume: Option<Resume>,
 }
 
 /// The output schedule of a restarted run (checkpoint.rs).
 #[derive(Debug, Clone, Copy)]
-struct Resume {
+pub(crate) struct Resume {
     next_output: f64,
     next_checkpoint: f64,
     snapshots: usize,
@@ -156,49 +80,60 @@ impl<const D: usize> Simulation<D> {
     /// Builds the ghost layer over the owned particles and sizes every per-particle array
     /// for owned + ghost particles. Collective.
     fn layout(&mut self, comm: &Comm) -> Result<(), SimError> {
-        let (dw, d) = (self.depth_wall, self.depth);
-        self.halo
-            .build(&mut self.p, &self.slabs, &self.periodic, comm, |k| {
+        let (dw, d) = (self.domain.depth_wall, self.domain.depth);
+        self.domain.halo.build(
+            &mut self.state.p,
+            &self.domain.slabs,
+            &self.domain.periodic,
+            comm,
+            |k| {
                 if k == Kind::Wall {
                     dw
                 } else {
                     d
                 }
-            });
-        let n = self.p.len();
-        self.ghost_sum += self.halo.ghosts() as u64;
-        let ph = &self.phases;
-        self.rho.clear();
-        self.rho
-            .extend(self.p.fluid.iter().map(|&f| ph.density[f.max(0) as usize]));
+            },
+        );
+        let n = self.state.p.len();
+        self.domain.ghost_sum += self.domain.halo.ghosts() as u64;
+        let ph = &self.state.phases;
+        self.state.rho.clear();
+        self.state.rho.extend(
+            self.state
+                .p
+                .fluid
+                .iter()
+                .map(|&f| ph.density[f.max(0) as usize]),
+        );
         if ph.wall_smoothing {
-            self.rho0.clear();
-            self.rho0.extend_from_slice(&self.rho);
+            self.state.rho0.clear();
+            self.state.rho0.extend_from_slice(&self.state.rho);
         }
-        self.mu.clear();
-        self.mu.extend(
-            self.p
+        self.state.mu.clear();
+        self.state.mu.extend(
+            self.state
+                .p
                 .fluid
                 .iter()
                 .map(|&f| ph.dynamic_viscosity[f.max(0) as usize]),
         );
-        self.nd.resize(n, 0.0);
-        self.div.resize(n, 0.0);
-        self.surface.resize(n, false);
-        self.scratch.resize(n, Vector::<D>::zeros());
-        self.scratch_dx.resize(n, Vector::<D>::zeros());
+        self.state.nd.resize(n, 0.0);
+        self.state.div.resize(n, 0.0);
+        self.state.surface.resize(n, false);
+        self.state.scratch.resize(n, Vector::<D>::zeros());
+        self.state.scratch_dx.resize(n, Vector::<D>::zeros());
         // Each owned dummy's partner, among the local (owned or ghost) walls; of several
         // copies (periodic images share the id), the nearest.
         let mut walls: std::collections::HashMap<u64, Vec<u32>> = Default::default();
-        for i in (0..n).filter(|&i| self.p.kind[i] == Kind::Wall) {
-            walls.entry(self.p.id[i]).or_default().push(i as u32);
+        for i in (0..n).filter(|&i| self.state.p.kind[i] == Kind::Wall) {
+            walls.entry(self.state.p.id[i]).or_default().push(i as u32);
         }
-        self.partner_local.clear();
-        for i in 0..self.p.n_owned {
-            let w = self.p.partner[i];
-            let x = self.p.pos[i];
-            let pos = &self.p.pos;
-            self.partner_local.push(if w == NO_PARTNER {
+        self.domain.partner_local.clear();
+        for i in 0..self.state.p.n_owned {
+            let w = self.state.p.partner[i];
+            let x = self.state.p.pos[i];
+            let pos = &self.state.p.pos;
+            self.domain.partner_local.push(if w == NO_PARTNER {
                 u32::MAX
             } else {
                 let nearest = walls.get(&w).and_then(|c| {
@@ -213,7 +148,7 @@ impl<const D: usize> Simulation<D> {
                     None => {
                         return Err(SimError::Internal(format!(
                             "the wall partner (id {w}) of dummy particle id {} is not in the halo of rank {}",
-                            self.p.id[i],
+                            self.state.p.id[i],
                             comm.rank()
                         )))
                     }
@@ -226,15 +161,20 @@ impl<const D: usize> Simulation<D> {
     /// The smoothed density (multiphase.rs) of the owned fluid and wall particles, then of
     /// the ghosts. Needs the neighbour list. Nothing to do with one density. Collective.
     fn smooth_density(&mut self, comm: &Comm) {
-        if !self.phases.wall_smoothing {
+        if !self.state.phases.wall_smoothing {
             return;
         }
-        let fluids_too = self.phases.smoothing;
+        let fluids_too = self.state.phases.smoothing;
         let rule = self.case.walls.pair_density;
-        let n_owned = self.p.n_owned;
-        let (pos, kind, rho0, list, re) =
-            (&self.p.pos, &self.p.kind, &self.rho0, &self.list, self.re);
-        self.rho[..n_owned]
+        let n_owned = self.state.p.n_owned;
+        let (pos, kind, rho0, list, re) = (
+            &self.state.p.pos,
+            &self.state.p.kind,
+            &self.state.rho0,
+            &self.domain.list,
+            self.state.re,
+        );
+        self.state.rho[..n_owned]
             .par_iter_mut()
             .enumerate()
             .with_min_len(MIN_LEN)
@@ -247,19 +187,19 @@ impl<const D: usize> Simulation<D> {
                     *r = smoothed_density(i, pos, kind, rho0, list, re);
                 }
             });
-        self.halo.forward(comm, n_owned, &mut self.rho);
+        self.domain.halo.forward(comm, n_owned, &mut self.state.rho);
     }
 
     /// The work of owned particle i for the balance: its neighbour count (the search, the
     /// number density, its PPE row and its gradient all walk that list) plus DUMMY_LOAD, so
     /// that a dummy (no list of its own) counts little. Needs the list of the owned set.
     fn work(&self, i: usize) -> f64 {
-        DUMMY_LOAD + self.list.of(i).len() as f64
+        DUMMY_LOAD + self.domain.list.of(i).len() as f64
     }
 
     /// This rank's load for balancing.
     fn load(&self) -> f64 {
-        (0..self.p.n_owned).map(|i| self.work(i)).sum()
+        (0..self.state.p.n_owned).map(|i| self.work(i)).sum()
     }
 
     /// Whether a wall particle's number-density deficit enters its PPE source (seed eq. 9
@@ -268,20 +208,20 @@ impl<const D: usize> Simulation<D> {
     /// wall's excess enters: next to void its deficit is geometry, and a wall above the
     /// water line or at a container's edge would pull fluid toward it.
     pub fn wall_suction(&self) -> bool {
-        self.case.walls.suction || !self.free_surface
+        self.case.walls.suction || !self.pressure.free_surface
     }
 
     /// Sorts the owned particles by cell for memory locality (ghosts must be dropped first;
     /// `layout` rebuilds the derived arrays).
     fn reorder(&mut self) {
-        self.p.truncate_to_owned();
-        let grid = CellGrid::build(&self.p.pos, &self.p.id, self.re);
-        let perm = grid.cell_order(self.p.n_owned);
-        self.p.permute(&perm);
+        self.state.p.truncate_to_owned();
+        let grid = CellGrid::build(&self.state.p.pos, &self.state.p.id, self.state.re);
+        let perm = grid.cell_order(self.state.p.n_owned);
+        self.state.p.permute(&perm);
     }
 
     fn search(&mut self) {
-        let grid = CellGrid::build(&self.p.pos, &self.p.id, self.re);
+        let grid = CellGrid::build(&self.state.p.pos, &self.state.p.id, self.state.re);
         // Dummy particles need no neighbours of their own: they only serve as neighbours.
         // Nor does a dry wall particle where the free surface is judged by the walls' fluid
         // side: with no fluid particle in its neighbour cells (none within r_e) it is
@@ -292,15 +232,15 @@ impl<const D: usize> Simulation<D> {
         // smoothed density is its own. So it gets an empty row, the same run bit for bit
         // (checked on the dam breaks and tanks), and the dry walls of a dam break cost no
         // search.
-        let (pos, kind) = (&self.p.pos, &self.p.kind);
-        let wet = (self.free_surface && self.case.walls.surface == WallSurface::FluidSide)
+        let (pos, kind) = (&self.state.p.pos, &self.state.p.kind);
+        let wet = (self.pressure.free_surface && self.case.walls.surface == WallSurface::FluidSide)
             .then(|| grid.cells_with(|j| kind[j] == Kind::Fluid));
         build_list(
             pos,
-            self.p.n_owned,
-            self.re,
+            self.state.p.n_owned,
+            self.state.re,
             &grid,
-            &mut self.list,
+            &mut self.domain.list,
             |i| match (kind[i], &wet) {
                 (Kind::Dummy, _) => false,
                 (Kind::Wall, Some(wet)) => grid.near_flagged(&pos[i], wet),
@@ -310,12 +250,12 @@ impl<const D: usize> Simulation<D> {
     }
 
     fn c_lap(&self) -> f64 {
-        2.0 * D as f64 / (self.consts.lambda * self.consts.n0)
+        2.0 * D as f64 / (self.state.consts.lambda * self.state.consts.n0)
     }
 
     fn fluid_max_speed(&self) -> f64 {
-        let (vel, kind) = (&self.p.vel, &self.p.kind);
-        (0..self.p.n_owned)
+        let (vel, kind) = (&self.state.p.vel, &self.state.p.kind);
+        (0..self.state.p.n_owned)
             .into_par_iter()
             .with_min_len(4096)
             .filter(|&i| kind[i] == Kind::Fluid)
@@ -326,41 +266,47 @@ impl<const D: usize> Simulation<D> {
     /// The time step for the next step, and its limits.
     pub fn limits(&self, comm: &Comm) -> DtLimits {
         let u_max = comm.max(self.fluid_max_speed());
-        DtLimits::new(&self.case, u_max, self.nu_max, self.g.norm())
+        DtLimits::new(&self.case, u_max, self.models.nu_max, self.state.g.norm())
     }
 
     /// Advances one step of length dt.
     pub fn advance(&mut self, dt: f64, comm: &Comm) -> Result<(), SimError> {
-        let mut timers = std::mem::take(&mut self.timers);
+        let mut timers = std::mem::take(&mut self.diag.timers);
         let r = self.advance_timed(dt, comm, &mut timers);
-        self.timers = timers;
+        self.diag.timers = timers;
         r
     }
 
     fn advance_timed(&mut self, dt: f64, comm: &Comm, timers: &mut Timers) -> Result<(), SimError> {
-        let n_owned = self.p.n_owned;
-        let re = self.re;
+        let n_owned = self.state.p.n_owned;
+        let re = self.state.re;
         let c_lap = self.c_lap();
-        let c_grad = D as f64 / self.consts.n0;
+        let c_grad = D as f64 / self.state.consts.n0;
 
         // 0. The ghosts take the positions and velocities of the last correction.
         timers.time(Phase::Halo, || {
-            self.halo
-                .forward_vectors(comm, n_owned, &mut self.p.pos, true);
-            self.halo
-                .forward_vectors(comm, n_owned, &mut self.p.vel, false);
+            self.domain
+                .halo
+                .forward_vectors(comm, n_owned, &mut self.state.p.pos, true);
+            self.domain
+                .halo
+                .forward_vectors(comm, n_owned, &mut self.state.p.vel, false);
         });
 
         // 1. Predict: u* = u + dt (nu lap u + g + F_s / m), r* = r + dt u*.
-        if let Some(t) = &self.tension {
+        if let Some(t) = &self.models.tension {
             timers.time(Phase::Explicit, || {
-                let (pos, kind, fluid, list) =
-                    (&self.p.pos, &self.p.kind, &self.p.fluid, &self.list);
-                self.band.resize(pos.len(), 0.0);
-                self.sigma.resize(pos.len(), 0.0);
-                self.band[..n_owned]
+                let (pos, kind, fluid, list) = (
+                    &self.state.p.pos,
+                    &self.state.p.kind,
+                    &self.state.p.fluid,
+                    &self.domain.list,
+                );
+                self.models.band.resize(pos.len(), 0.0);
+                self.models.sigma.resize(pos.len(), 0.0);
+                self.models.band[..n_owned]
                     .par_iter_mut()
-                    .zip(self.sigma[..n_owned].par_iter_mut())
+                    .zip(self.models.sigma[..n_owned].par_iter_mut())
                     .enumerate()
                     .with_min_len(MIN_LEN)
                     .for_each(|(i, (b, s))| {
@@ -372,18 +318,26 @@ impl<const D: usize> Simulation<D> {
                     });
             });
             timers.time(Phase::Halo, || {
-                self.halo.forward(comm, n_owned, &mut self.band);
-                self.halo.forward(comm, n_owned, &mut self.sigma);
+                self.domain
+                    .halo
+                    .forward(comm, n_owned, &mut self.models.band);
+                self.domain
+                    .halo
+                    .forward(comm, n_owned, &mut self.models.sigma);
             });
         }
-        if let Some(csf) = &self.csf {
-            let n_all = self.p.len();
-            self.normals.resize(csf.energies.len(), Vec::new());
+        if let Some(csf) = &self.models.csf {
+            let n_all = self.state.p.len();
+            self.models.normals.resize(csf.energies.len(), Vec::new());
             for (k, &(a, _)) in csf.energies.iter().enumerate() {
                 timers.time(Phase::Explicit, || {
-                    let (pos, kind, fluid, list) =
-                        (&self.p.pos, &self.p.kind, &self.p.fluid, &self.list);
-                    let nv = &mut self.normals[k];
+                    let (pos, kind, fluid, list) = (
+                        &self.state.p.pos,
+                        &self.state.p.kind,
+                        &self.state.p.fluid,
+                        &self.domain.list,
+                    );
+                    let nv = &mut self.models.normals[k];
                     nv.resize(n_all, Vector::<D>::zeros());
                     nv[..n_owned]
                         .par_iter_mut()
@@ -398,21 +352,42 @@ impl<const D: usize> Simulation<D> {
                         });
                 });
                 timers.time(Phase::Halo, || {
-                    self.halo
-                        .forward_vectors(comm, n_owned, &mut self.normals[k], false)
+                    self.domain.halo.forward_vectors(
+                        comm,
+                        n_owned,
+                        &mut self.models.normals[k],
+                        false,
+                    )
                 });
             }
         }
         timers.time(Phase::Explicit, || {
-            let (pos, vel, kind, fluid) = (&self.p.pos, &self.p.vel, &self.p.kind, &self.p.fluid);
-            let (csf, normals, density) = (self.csf.as_ref(), &self.normals, &self.phases.density);
-            let (mu, rho, list, g) = (&self.mu, &self.rho, &self.list, self.g);
-            let tension = self.tension.as_ref();
-            let friction = &self.friction;
-            let (band, sigma) = (&self.band, &self.sigma);
-            let visc =
-                ViscosityModel::Laplacian(self.viscosity_mean, self.viscous_stress, self.consts.n0);
-            self.scratch[..n_owned]
+            let (pos, vel, kind, fluid) = (
+                &self.state.p.pos,
+                &self.state.p.vel,
+                &self.state.p.kind,
+                &self.state.p.fluid,
+            );
+            let (csf, normals, density) = (
+                self.models.csf.as_ref(),
+                &self.models.normals,
+                &self.state.phases.density,
+            );
+            let (mu, rho, list, g) = (
+                &self.state.mu,
+                &self.state.rho,
+                &self.domain.list,
+                self.state.g,
+            );
+            let tension = self.models.tension.as_ref();
+            let friction = &self.models.friction;
+            let (band, sigma) = (&self.models.band, &self.models.sigma);
+            let visc = ViscosityModel::Laplacian(
+                self.models.viscosity_mean,
+                self.models.viscous_stress,
+                self.state.consts.n0,
+            );
+            self.state.scratch[..n_owned]
                 .par_iter_mut()
                 .enumerate()
                 .with_min_len(MIN_LEN)
@@ -443,9 +418,9 @@ impl<const D: usize> Simulation<D> {
                         vel[i]
                     };
                 });
-            self.p.vel[..n_owned].copy_from_slice(&self.scratch[..n_owned]);
-            let (vel, kind) = (&self.p.vel, &self.p.kind);
-            self.p.pos[..n_owned]
+            self.state.p.vel[..n_owned].copy_from_slice(&self.state.scratch[..n_owned]);
+            let (vel, kind) = (&self.state.p.vel, &self.state.p.kind);
+            self.state.p.pos[..n_owned]
                 .par_iter_mut()
                 .enumerate()
                 .with_min_len(MIN_LEN)
@@ -459,21 +434,27 @@ impl<const D: usize> Simulation<D> {
         // 2. Domain check, then migration of the particles that left this rank's slab
         //    (after re-cutting the slabs when the load is out of balance).
         timers.time(Phase::Migration, || -> Result<(), SimError> {
-            for x in &mut self.p.pos[..n_owned] {
-                self.periodic.wrap(x);
+            for x in &mut self.state.p.pos[..n_owned] {
+                self.domain.periodic.wrap(x);
             }
             let r = self.check_domain();
             agree(comm, r)?;
             if comm.size() > 1
-                && (self.step + 1).is_multiple_of(self.case.parallel.rebalance_interval)
+                && (self.clock.step + 1).is_multiple_of(self.case.parallel.rebalance_interval)
             {
                 self.rebalance(comm, false)?;
             }
-            let ring = self.periodic.ring(comm.size());
-            migrate(&mut self.p, &self.slabs, comm, self.total, ring)?;
+            let ring = self.domain.periodic.ring(comm.size());
+            migrate(
+                &mut self.state.p,
+                &self.domain.slabs,
+                comm,
+                self.domain.total,
+                ring,
+            )?;
             Ok(())
         })?;
-        if self.step.is_multiple_of(REORDER_INTERVAL) {
+        if self.clock.step.is_multiple_of(REORDER_INTERVAL) {
             timers.time(Phase::Search, || self.reorder());
         }
 
@@ -482,28 +463,30 @@ impl<const D: usize> Simulation<D> {
             let r = self.layout(comm);
             agree(comm, r)
         })?;
-        let n_owned = self.p.n_owned;
+        let n_owned = self.state.p.n_owned;
         timers.time(Phase::Search, || self.search());
-        if self.keep_search {
-            self.search_copy.clear();
-            self.search_copy.extend_from_slice(&self.p.pos[..n_owned]);
+        if self.domain.keep_search {
+            self.domain.search_copy.clear();
+            self.domain
+                .search_copy
+                .extend_from_slice(&self.state.p.pos[..n_owned]);
         }
         timers.time(Phase::Density, || self.smooth_density(comm));
 
         // 4. Collision of too-close pairs.
-        if let Some(col) = self.collision {
+        if let Some(col) = self.models.collision {
             timers.time(Phase::Collision, || {
                 let (pos, vel, kind, rho, list) = (
-                    &self.p.pos,
-                    &self.p.vel,
-                    &self.p.kind,
-                    &self.rho,
-                    &self.list,
+                    &self.state.p.pos,
+                    &self.state.p.vel,
+                    &self.state.p.kind,
+                    &self.state.rho,
+                    &self.domain.list,
                 );
-                let (fluid, gas) = (&self.p.fluid, &self.phases.gas);
-                self.scratch[..n_owned]
+                let (fluid, gas) = (&self.state.p.fluid, &self.state.phases.gas);
+                self.state.scratch[..n_owned]
                     .par_iter_mut()
-                    .zip(self.scratch_dx[..n_owned].par_iter_mut())
+                    .zip(self.state.scratch_dx[..n_owned].par_iter_mut())
                     .enumerate()
                     .with_min_len(MIN_LEN)
                     .for_each(|(i, (dv, dx))| {
@@ -514,39 +497,49 @@ impl<const D: usize> Simulation<D> {
                         };
                     });
                 for i in 0..n_owned {
-                    let (dv, dx) = (self.scratch[i], self.scratch_dx[i]);
-                    self.collided += u64::from(dv != Vector::<D>::zeros());
-                    self.pushed += u64::from(dx != Vector::<D>::zeros());
-                    self.p.vel[i] += dv;
-                    self.p.pos[i] += dv * dt + dx;
+                    let (dv, dx) = (self.state.scratch[i], self.state.scratch_dx[i]);
+                    self.diag.collided += u64::from(dv != Vector::<D>::zeros());
+                    self.diag.pushed += u64::from(dx != Vector::<D>::zeros());
+                    self.state.p.vel[i] += dv;
+                    self.state.p.pos[i] += dv * dt + dx;
                 }
             });
             timers.time(Phase::Halo, || {
-                self.halo
-                    .forward_vectors(comm, n_owned, &mut self.p.pos, true);
-                self.halo
-                    .forward_vectors(comm, n_owned, &mut self.p.vel, false);
+                self.domain
+                    .halo
+                    .forward_vectors(comm, n_owned, &mut self.state.p.pos, true);
+                self.domain
+                    .halo
+                    .forward_vectors(comm, n_owned, &mut self.state.p.vel, false);
             });
         }
 
         // 5. Number density n*, neighbour count, free surface, divergence of u*.
         timers.time(Phase::Density, || {
-            let (pos, vel, kind, list) = (&self.p.pos, &self.p.vel, &self.p.kind, &self.list);
+            let (pos, vel, kind, list) = (
+                &self.state.p.pos,
+                &self.state.p.vel,
+                &self.state.p.kind,
+                &self.domain.list,
+            );
             // Neither a gas particle nor a particle with a gas neighbour is a free-surface
             // (Dirichlet) particle: gas particles cluster and thin out inside a bubble, and
             // a Dirichlet p = 0 in or next to the gas collapses the bubble's pressure. The
             // free surface is that of a liquid (or wall) facing void.
-            let (gas, fluid) = (&self.phases.gas, &self.p.fluid);
+            let (gas, fluid) = (&self.state.phases.gas, &self.state.p.fluid);
             let any_gas = gas.iter().any(|&g| g);
-            let judge = self.free_surface;
-            let beta_n0 = self.case.pressure.surface_beta * self.consts.count0 as f64;
-            let beta_nd = self.case.pressure.surface_density * self.consts.n0;
+            let judge = self.pressure.free_surface;
+            let beta_n0 = self.case.pressure.surface_beta * self.state.consts.count0 as f64;
+            let beta_nd = self.case.pressure.surface_density * self.state.consts.n0;
             let fluid_side = self.case.walls.surface == WallSurface::FluidSide;
-            let (beta, count0) = (self.case.pressure.surface_beta, self.consts.count0 as f64);
-            self.nd[..n_owned]
+            let (beta, count0) = (
+                self.case.pressure.surface_beta,
+                self.state.consts.count0 as f64,
+            );
+            self.state.nd[..n_owned]
                 .par_iter_mut()
-                .zip(self.div[..n_owned].par_iter_mut())
-                .zip(self.surface[..n_owned].par_iter_mut())
+                .zip(self.state.div[..n_owned].par_iter_mut())
+                .zip(self.state.surface[..n_owned].par_iter_mut())
                 .enumerate()
                 .with_min_len(MIN_LEN)
                 .for_each(|(i, ((n, dv), s))| {
@@ -581,15 +574,20 @@ impl<const D: usize> Simulation<D> {
                 });
         });
         timers.time(Phase::Halo, || {
-            self.halo.forward_bool(comm, n_owned, &mut self.surface)
+            self.domain
+                .halo
+                .forward_bool(comm, n_owned, &mut self.state.surface)
         });
 
         // 6. Pressure Poisson equation: assemble and solve.
-        let (div_weight, pnd_weight) = self.source.weights(self.case.pressure.gamma_at(dt));
+        let (div_weight, pnd_weight) = self
+            .pressure
+            .source
+            .weights(self.case.pressure.gamma_at(dt));
         let prm = PpeParams {
-            c_lap: self.c_ppe,
-            laplacian: self.laplacian,
-            n0: self.consts.n0,
+            c_lap: self.pressure.c_ppe,
+            laplacian: self.pressure.laplacian,
+            n0: self.state.consts.n0,
             div_weight,
             pnd_weight,
             dt,
@@ -599,17 +597,17 @@ impl<const D: usize> Simulation<D> {
             wall_fluid_density: self.case.walls.pair_density == WallPairDensity::Fluid,
         };
         let inp = PpeInputs {
-            pos: &self.p.pos,
-            kind: &self.p.kind,
-            rho: &self.rho,
-            surface: &self.surface,
-            n: &self.nd,
-            div: &self.div,
+            pos: &self.state.p.pos,
+            kind: &self.state.p.kind,
+            rho: &self.state.rho,
+            surface: &self.state.surface,
+            n: &self.state.nd,
+            div: &self.state.div,
         };
-        if let Some(pp) = self.per_phase.as_mut() {
+        if let Some(pp) = self.pressure.per_phase.as_mut() {
             // Per-phase walls: each owned wall's classes, then the ghosts' from their owners.
             timers.time(Phase::Assembly, || {
-                let (kind, fluid) = (&self.p.kind, &self.p.fluid);
+                let (kind, fluid) = (&self.state.p.kind, &self.state.p.fluid);
                 pp.class.clear();
                 pp.class.extend((0..kind.len()).map(|i| {
                     if kind[i] == Kind::Fluid {
@@ -618,31 +616,38 @@ impl<const D: usize> Simulation<D> {
                         NO_CLASS
                     }
                 }));
-                pp.classify(&inp, n_owned, &self.list, re);
+                pp.classify(&inp, n_owned, &self.domain.list, re);
             });
             timers.time(Phase::Halo, || {
-                self.halo.forward(comm, n_owned, &mut pp.code)
+                self.domain.halo.forward(comm, n_owned, &mut pp.code)
             });
         }
         timers.time(Phase::Assembly, || {
-            if let Some(pp) = self.per_phase.as_mut() {
-                self.ppe
-                    .assemble_per_phase(&inp, n_owned, &self.list, &prm, pp);
+            if let Some(pp) = self.pressure.per_phase.as_mut() {
+                self.pressure
+                    .ppe
+                    .assemble_per_phase(&inp, n_owned, &self.domain.list, &prm, pp);
             } else {
-                self.ppe.assemble(&inp, n_owned, &self.list, &prm);
+                self.pressure
+                    .ppe
+                    .assemble(&inp, n_owned, &self.domain.list, &prm);
             }
         });
         timers.time(Phase::Assembly, || {
-            self.ppe_pure_neumann = if self.closed_domain && prm.alpha == 0.0 {
+            self.pressure.ppe_pure_neumann = if self.domain.closed_domain && prm.alpha == 0.0 {
                 self.project_rhs(comm)
             } else {
                 None
             };
             // Warm start: last pressures of the unknowns, then of the ghost unknowns.
-            let (pres, po, row_of) = (&self.p.pressure, &self.ppe.particle_of, &self.ppe.row_of);
-            self.x.clear();
-            self.x.extend(po.iter().map(|&i| pres[i as usize]));
-            self.x.extend((n_owned..pres.len()).map(|g| {
+            let (pres, po, row_of) = (
+                &self.state.p.pressure,
+                &self.pressure.ppe.particle_of,
+                &self.pressure.ppe.row_of,
+            );
+            self.pressure.x.clear();
+            self.pressure.x.extend(po.iter().map(|&i| pres[i as usize]));
+            self.pressure.x.extend((n_owned..pres.len()).map(|g| {
                 if row_of[g] != u32::MAX {
                     pres[g]
                 } else {
@@ -650,20 +655,22 @@ impl<const D: usize> Simulation<D> {
                 }
             }));
             // The ghost walls' extra columns (per-phase walls).
-            if let Some(pp) = &self.per_phase {
+            if let Some(pp) = &self.pressure.per_phase {
                 let ghost_extras = &pp.extra[pp.n_extra_owned..];
-                self.x
+                self.pressure
+                    .x
                     .extend(ghost_extras.iter().map(|&(g, _)| pres[g as usize]));
             }
         });
-        if self.precond == Preconditioner::TwoLevelAdditive {
+        if self.pressure.precond == Preconditioner::TwoLevelAdditive {
             timers.time(Phase::Assembly, || {
-                let per = &self.periodic;
-                let (pos, side) = (&self.p.pos, self.box_side);
-                self.boxes.keys.clear();
-                self.boxes
+                let per = &self.domain.periodic;
+                let (pos, side) = (&self.state.p.pos, self.pressure.box_side);
+                self.pressure.boxes.keys.clear();
+                self.pressure
+                    .boxes
                     .keys
-                    .extend(self.ppe.particle_of.iter().map(|&i| {
+                    .extend(self.pressure.ppe.particle_of.iter().map(|&i| {
                         pressure::Boxes::key(
                             pos[i as usize].as_slice(),
                             &per.lo,
@@ -675,21 +682,21 @@ impl<const D: usize> Simulation<D> {
             });
         }
         let st = timers.time(Phase::Cg, || {
-            let (halo, row_of) = (&self.halo, &self.ppe.row_of);
-            let nrows = self.ppe.matrix.nrows();
-            let per_phase = self.per_phase.as_ref();
+            let (halo, row_of) = (&self.domain.halo, &self.pressure.ppe.row_of);
+            let nrows = self.pressure.ppe.matrix.nrows();
+            let per_phase = self.pressure.per_phase.as_ref();
             pressure::solve(
-                &self.ppe.matrix,
-                &self.ppe.rhs,
-                &mut self.x,
+                &self.pressure.ppe.matrix,
+                &self.pressure.ppe.rhs,
+                &mut self.pressure.x,
                 self.case.pressure.tolerance,
                 self.case.pressure.max_iterations,
-                self.precond,
+                self.pressure.precond,
                 comm,
-                &mut self.cg_ws,
-                self.total,
+                &mut self.pressure.cg_ws,
+                self.domain.total,
                 self.case.pressure.reproducible,
-                &self.boxes,
+                &self.pressure.boxes,
                 |v: &mut [f64]| {
                     if let Some(pp) = per_phase {
                         refresh_per_phase(halo, comm, n_owned, row_of, nrows, pp, v);
@@ -727,20 +734,20 @@ impl<const D: usize> Simulation<D> {
                 },
             )
         });
-        if let Some(total_rows) = self.ppe_pure_neumann {
+        if let Some(total_rows) = self.pressure.ppe_pure_neumann {
             timers.time(Phase::Cg, || self.zero_mean_solution(comm, total_rows));
         }
         timers.transfer(Phase::Cg, Phase::Halo, st.refresh_seconds);
-        self.cg_iter_sum += st.iterations as u64;
-        self.cg_iter_max = self.cg_iter_max.max(st.iterations);
-        self.cg_matvec_s += st.matvec_seconds;
-        self.cg_matvec_bytes += st.matvec_bytes;
-        self.cg_coarse_s += st.coarse_seconds;
-        self.last_cg = (st.iterations, st.residual);
+        self.diag.cg_iter_sum += st.iterations as u64;
+        self.diag.cg_iter_max = self.diag.cg_iter_max.max(st.iterations);
+        self.diag.cg_matvec_s += st.matvec_seconds;
+        self.diag.cg_matvec_bytes += st.matvec_bytes;
+        self.diag.cg_coarse_s += st.coarse_seconds;
+        self.diag.last_cg = (st.iterations, st.residual);
         if !st.converged {
             return Err(SimError::CgNotConverged {
-                step: self.step + 1,
-                time: self.time + dt,
+                step: self.clock.step + 1,
+                time: self.clock.time + dt,
                 iterations: st.iterations,
                 residual: st.residual,
                 tolerance: self.case.pressure.tolerance,
@@ -751,25 +758,25 @@ impl<const D: usize> Simulation<D> {
         timers.time(Phase::Correct, || {
             self.scatter_pressure(comm);
             let (pos, pres, kind, rho, list) = (
-                &self.p.pos,
-                &self.p.pressure,
-                &self.p.kind,
-                &self.rho,
-                &self.list,
+                &self.state.p.pos,
+                &self.state.p.pressure,
+                &self.state.p.kind,
+                &self.state.rho,
+                &self.domain.list,
             );
-            let fluid = &self.p.fluid;
+            let fluid = &self.state.p.fluid;
             let grad = PressureGradient {
-                scheme: self.grad,
+                scheme: self.pressure.grad,
                 correction: self.case.pressure.gradient_correction,
                 surface_correction: self.case.surface_correction(),
                 skip_surface_walls: self.case.walls.surface == WallSurface::FluidSide,
                 wall_fluid_density: self.case.walls.pair_density == WallPairDensity::Fluid,
-                n0: self.consts.n0,
+                n0: self.state.consts.n0,
                 re,
             };
-            let surface = &self.surface;
-            let view = self.per_phase.as_ref();
-            self.scratch[..n_owned]
+            let surface = &self.state.surface;
+            let view = self.pressure.per_phase.as_ref();
+            self.state.scratch[..n_owned]
                 .par_iter_mut()
                 .enumerate()
                 .with_min_len(MIN_LEN)
@@ -783,35 +790,37 @@ impl<const D: usize> Simulation<D> {
                     };
                 });
             for i in 0..n_owned {
-                let du = self.scratch[i];
-                self.p.vel[i] += du;
-                self.p.pos[i] += du * dt;
+                let du = self.state.scratch[i];
+                self.state.p.vel[i] += du;
+                self.state.p.pos[i] += du * dt;
             }
         });
         // 8. Particle shifting (shifting.rs), at the corrected positions of the ghosts too.
-        if let Some(sh) = self.shifting {
+        if let Some(sh) = self.models.shifting {
             let sh = Shifting {
                 coefficient: self.case.shifting.coefficient_at(dt),
                 ..sh
             };
             let taylor = sh.velocity == ShiftVelocity::Taylor;
             timers.time(Phase::Halo, || {
-                self.halo
-                    .forward_vectors(comm, n_owned, &mut self.p.pos, true);
+                self.domain
+                    .halo
+                    .forward_vectors(comm, n_owned, &mut self.state.p.pos, true);
                 if taylor {
-                    self.halo
-                        .forward_vectors(comm, n_owned, &mut self.p.vel, false);
+                    self.domain
+                        .halo
+                        .forward_vectors(comm, n_owned, &mut self.state.p.vel, false);
                 }
             });
             timers.time(Phase::Correct, || {
                 let (pos, kind, fluid, surface, list) = (
-                    &self.p.pos,
-                    &self.p.kind,
-                    &self.p.fluid,
-                    &self.surface,
-                    &self.list,
+                    &self.state.p.pos,
+                    &self.state.p.kind,
+                    &self.state.p.fluid,
+                    &self.state.surface,
+                    &self.domain.list,
                 );
-                self.scratch[..n_owned]
+                self.state.scratch[..n_owned]
                     .par_iter_mut()
                     .enumerate()
                     .with_min_len(MIN_LEN)
@@ -823,8 +832,8 @@ impl<const D: usize> Simulation<D> {
                         };
                     });
                 if taylor {
-                    let (vel, shift) = (&self.p.vel, &self.scratch);
-                    self.scratch_dx[..n_owned]
+                    let (vel, shift) = (&self.state.p.vel, &self.state.scratch);
+                    self.state.scratch_dx[..n_owned]
                         .par_iter_mut()
                         .enumerate()
                         .with_min_len(MIN_LEN)
@@ -836,18 +845,18 @@ impl<const D: usize> Simulation<D> {
                             };
                         });
                     for i in 0..n_owned {
-                        self.p.vel[i] += self.scratch_dx[i];
+                        self.state.p.vel[i] += self.state.scratch_dx[i];
                     }
                 }
                 for i in 0..n_owned {
-                    let dr = self.scratch[i];
-                    self.p.pos[i] += dr;
+                    let dr = self.state.scratch[i];
+                    self.state.p.pos[i] += dr;
                 }
             });
         }
-        self.time += dt;
-        self.step += 1;
-        self.last_dt = dt;
+        self.clock.time += dt;
+        self.clock.step += 1;
+        self.clock.last_dt = dt;
         Ok(())
     }
 
@@ -855,34 +864,43 @@ impl<const D: usize> Simulation<D> {
     /// zero, dummies hydrostatically extrapolated from their wall particle (which may be a
     /// ghost, hence the refresh in between). Ghost pressures are refreshed. Collective.
     fn scatter_pressure(&mut self, comm: &Comm) {
-        let n_owned = self.p.n_owned;
+        let n_owned = self.state.p.n_owned;
         for i in 0..n_owned {
-            let r = self.ppe.row_of[i];
+            let r = self.pressure.ppe.row_of[i];
             if r != u32::MAX {
-                let p = self.x[r as usize];
-                self.p.pressure[i] = if self.case.pressure.clamp_negative {
+                let p = self.pressure.x[r as usize];
+                self.state.p.pressure[i] = if self.case.pressure.clamp_negative {
                     p.max(0.0)
                 } else {
                     p
                 };
-            } else if self.p.kind[i] != Kind::Dummy {
-                self.p.pressure[i] = 0.0;
+            } else if self.state.p.kind[i] != Kind::Dummy {
+                self.state.p.pressure[i] = 0.0;
             }
         }
-        self.halo.forward(comm, n_owned, &mut self.p.pressure);
+        self.domain
+            .halo
+            .forward(comm, n_owned, &mut self.state.p.pressure);
         for i in 0..n_owned {
-            if self.p.kind[i] == Kind::Dummy {
-                let w = self.partner_local[i];
-                self.p.pressure[i] = if w == u32::MAX {
+            if self.state.p.kind[i] == Kind::Dummy {
+                let w = self.domain.partner_local[i];
+                self.state.p.pressure[i] = if w == u32::MAX {
                     0.0
                 } else {
                     let w = w as usize;
-                    self.p.pressure[w] + self.rho[w] * self.g.dot(&(self.p.pos[i] - self.p.pos[w]))
+                    self.state.p.pressure[w]
+                        + self.state.rho[w]
+                            * self
+                                .state
+                                .g
+                                .dot(&(self.state.p.pos[i] - self.state.p.pos[w]))
                 };
             }
         }
-        self.halo.forward(comm, n_owned, &mut self.p.pressure);
-        if self.per_phase.is_some() {
+        self.domain
+            .halo
+            .forward(comm, n_owned, &mut self.state.p.pressure);
+        if self.pressure.per_phase.is_some() {
             self.scatter_class_pressures(comm);
         }
     }
@@ -893,14 +911,18 @@ impl<const D: usize> Simulation<D> {
     /// hydrostatically from its wall partner with the class's density, and the dummies'
     /// refreshed on the ghosts. Collective.
     fn scatter_class_pressures(&mut self, comm: &Comm) {
-        let Some(pp) = self.per_phase.as_mut() else {
+        let Some(pp) = self.pressure.per_phase.as_mut() else {
             return;
         };
-        let n_owned = self.p.n_owned;
-        let nrows = self.ppe.matrix.nrows();
-        let (halo, row_of) = (&self.halo, &self.ppe.row_of);
-        refresh_per_phase(halo, comm, n_owned, row_of, nrows, pp, &mut self.x);
-        let (kind, pres, pos) = (&self.p.kind, &self.p.pressure, &self.p.pos);
+        let n_owned = self.state.p.n_owned;
+        let nrows = self.pressure.ppe.matrix.nrows();
+        let (halo, row_of) = (&self.domain.halo, &self.pressure.ppe.row_of);
+        refresh_per_phase(halo, comm, n_owned, row_of, nrows, pp, &mut self.pressure.x);
+        let (kind, pres, pos) = (
+            &self.state.p.kind,
+            &self.state.p.pressure,
+            &self.state.p.pos,
+        );
         let clamp = self.case.pressure.clamp_negative;
         let nc = pp.classes();
         let n_all = pos.len();
@@ -909,17 +931,18 @@ impl<const D: usize> Simulation<D> {
         cp.resize(n_all * nc, 0.0);
         for j in (0..n_all).filter(|&j| kind[j] == Kind::Wall) {
             for c in 0..nc {
-                cp[j * nc + c] = pp.wall_pressure(&self.x, pres[j], j, c as u8, clamp);
+                cp[j * nc + c] = pp.wall_pressure(&self.pressure.x, pres[j], j, c as u8, clamp);
             }
         }
         for i in (0..n_owned).filter(|&i| kind[i] == Kind::Dummy) {
-            let w = self.partner_local[i];
+            let w = self.domain.partner_local[i];
             if w == u32::MAX {
                 continue;
             }
             let w = w as usize;
             for c in 0..nc {
-                cp[i * nc + c] = cp[w * nc + c] + pp.rho_class[c] * self.g.dot(&(pos[i] - pos[w]));
+                cp[i * nc + c] =
+                    cp[w * nc + c] + pp.rho_class[c] * self.state.g.dot(&(pos[i] - pos[w]));
             }
         }
         {
@@ -954,21 +977,21 @@ impl<const D: usize> Simulation<D> {
     /// of the right-hand side, so CG converges to a solution fixed up to a constant.
     /// Returns the global row count where that was needed. Collective (reproducible sums).
     fn project_rhs(&mut self, comm: &Comm) -> Option<u64> {
-        let n_owned = self.p.n_owned;
-        let (kind, surface) = (&self.p.kind, &self.surface);
+        let n_owned = self.state.p.n_owned;
+        let (kind, surface) = (&self.state.p.kind, &self.state.surface);
         let dirichlet = (0..n_owned)
             .filter(|&i| kind[i] != Kind::Dummy && surface[i])
             .count() as u64;
-        let rows = self.ppe.matrix.nrows();
+        let rows = self.pressure.ppe.matrix.nrows();
         let [dirichlet, total_rows] = comm.sum_u64s(&[dirichlet, rows as u64])[..] else {
             return None;
         };
         if dirichlet > 0 || total_rows == 0 {
             return None;
         }
-        let rhs = &mut self.ppe.rhs;
+        let rhs = &mut self.pressure.ppe.rhs;
         let m = comm.max(rhs.iter().fold(0.0f64, |a, &b| a.max(b.abs())));
-        let [sum] = pressure::fixed::exact_sums(rows, self.total, [m], comm, |i| [rhs[i]]);
+        let [sum] = pressure::fixed::exact_sums(rows, self.domain.total, [m], comm, |i| [rhs[i]]);
         let mean = sum / total_rows as f64;
         rhs.iter_mut().for_each(|b| *b -= mean);
         Some(total_rows)
@@ -977,10 +1000,10 @@ impl<const D: usize> Simulation<D> {
     /// Shifts the solution of a pure-Neumann PPE to zero mean over the unknowns (the
     /// constant is arbitrary; this keeps it from drifting). Collective.
     fn zero_mean_solution(&mut self, comm: &Comm, total_rows: u64) {
-        let rows = self.ppe.matrix.nrows();
-        let x = &mut self.x;
+        let rows = self.pressure.ppe.matrix.nrows();
+        let x = &mut self.pressure.x;
         let m = comm.max(x[..rows].iter().fold(0.0f64, |a, &b| a.max(b.abs())));
-        let [sum] = pressure::fixed::exact_sums(rows, self.total, [m], comm, |i| [x[i]]);
+        let [sum] = pressure::fixed::exact_sums(rows, self.domain.total, [m], comm, |i| [x[i]]);
         let mean = sum / total_rows.max(1) as f64;
         x.iter_mut().for_each(|v| *v -= mean);
     }
@@ -995,15 +1018,15 @@ impl<const D: usize> Simulation<D> {
         if mean <= 0.0 || (!always && max / mean <= self.case.parallel.rebalance_threshold) {
             return Ok(false);
         }
-        let n = self.p.n_owned;
-        let zs: Vec<f64> = self.p.pos[..n].iter().map(|x| x[D - 1]).collect();
+        let n = self.state.p.n_owned;
+        let zs: Vec<f64> = self.state.p.pos[..n].iter().map(|x| x[D - 1]).collect();
         // Cuts that would make a slab thinner than the halo (the load piled into a few
         // slabs) are not taken: the old ones stay, and the imbalance with them. The outcome
         // is the same on every rank (it comes from the global histogram).
-        match Slabs::balanced(comm, &zs, |i| self.work(i), self.depth_wall) {
+        match Slabs::balanced(comm, &zs, |i| self.work(i), self.domain.depth_wall) {
             Ok(slabs) => {
-                self.slabs = slabs;
-                self.rebalances += 1;
+                self.domain.slabs = slabs;
+                self.domain.rebalances += 1;
                 Ok(true)
             }
             Err(SimError::SlabTooThin { .. }) => Ok(false),
@@ -1015,30 +1038,30 @@ impl<const D: usize> Simulation<D> {
     fn check_domain(&self) -> Result<(), SimError> {
         let lo = &self.case.domain.lo;
         let hi = &self.case.domain.hi;
-        let depth = self.re;
+        let depth = self.state.re;
         let names = axis_names(D);
-        for i in 0..self.p.n_owned {
-            if self.p.kind[i] != Kind::Fluid {
+        for i in 0..self.state.p.n_owned {
+            if self.state.p.kind[i] != Kind::Fluid {
                 continue;
             }
-            let x = self.p.pos[i];
+            let x = self.state.p.pos[i];
             if !x.iter().all(|v| v.is_finite()) {
                 return Err(SimError::NonFinite {
                     field: "position",
-                    step: self.step + 1,
-                    time: self.time,
-                    id: self.p.id[i],
+                    step: self.clock.step + 1,
+                    time: self.clock.time,
+                    id: self.state.p.id[i],
                 });
             }
-            for k in (0..D).filter(|&k| !self.periodic.axes[k]) {
+            for k in (0..D).filter(|&k| !self.domain.periodic.axes[k]) {
                 for high in [false, true] {
                     let out = if high { x[k] - hi[k] } else { lo[k] - x[k] };
-                    let walled = self.faces.contains(&Face { axis: k, high });
+                    let walled = self.domain.faces.contains(&Face { axis: k, high });
                     let limit = if walled { depth } else { 0.0 };
                     if out > limit {
                         let face = format!("{}{}", if high { "+" } else { "-" }, names[k]);
                         return Err(SimError::LeftDomain {
-                            id: self.p.id[i],
+                            id: self.state.p.id[i],
                             face: if walled {
                                 format!("the wall on face {face}")
                             } else {
@@ -1051,8 +1074,8 @@ impl<const D: usize> Simulation<D> {
                             } else {
                                 "Enlarge the domain or put a wall on that face (walls.faces)"
                             },
-                            step: self.step + 1,
-                            time: self.time,
+                            step: self.clock.step + 1,
+                            time: self.clock.time,
                             position: (0..D).map(|a| x[a]).collect(),
                         });
                     }

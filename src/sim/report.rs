@@ -296,20 +296,20 @@ fn bytes_per_particle<const D: usize>(neighbours: f64) -> f64 {
 impl<const D: usize> Simulation<D> {
     /// Counts over all ranks. Collective.
     pub fn report(&self, comm: &Comm) -> CaseReport {
-        let mut scene_counts = SceneCounts::of(&self.p, self.case.fluids.len());
+        let mut scene_counts = SceneCounts::of(&self.state.p, self.case.fluids.len());
         for c in scene_counts.per_fluid.iter_mut() {
             *c = comm.sum_u64(*c as u64) as usize;
         }
         scene_counts.wall = comm.sum_u64(scene_counts.wall as u64) as usize;
         scene_counts.dummy = comm.sum_u64(scene_counts.dummy as u64) as usize;
-        let owned = comm.sum_u64(self.p.n_owned as u64);
-        let nb = comm.sum_u64(self.list.indices.len() as u64) as f64 / owned.max(1) as f64;
+        let owned = comm.sum_u64(self.state.p.n_owned as u64);
+        let nb = comm.sum_u64(self.domain.list.indices.len() as u64) as f64 / owned.max(1) as f64;
         let n = owned as usize;
         CaseReport {
             counts: scene_counts,
-            lattice: self.lattice,
-            consts: self.consts,
-            limits: DtLimits::new(&self.case, 0.0, self.nu_max, self.g.norm()),
+            lattice: self.state.lattice,
+            consts: self.state.consts,
+            limits: DtLimits::new(&self.case, 0.0, self.models.nu_max, self.state.g.norm()),
             memory_bytes: (bytes_per_particle::<D>(nb) * n as f64) as usize,
             fluid_names: self
                 .case
@@ -323,13 +323,14 @@ impl<const D: usize> Simulation<D> {
                     }
                 })
                 .collect(),
-            particle_volume: self.volume,
-            laplacian: (self.laplacian, self.c_ppe),
+            particle_volume: self.state.volume,
+            laplacian: (self.pressure.laplacian, self.pressure.c_ppe),
             tension: self
+                .models
                 .csf
                 .as_ref()
                 .map(|c| {
-                    let ph = &self.phases;
+                    let ph = &self.state.phases;
                     let mut pairs = Vec::new();
                     for (a, b) in ph.pairs() {
                         {
@@ -361,8 +362,8 @@ impl<const D: usize> Simulation<D> {
                     }
                 })
                 .or_else(|| {
-                    self.tension.as_ref().map(|t| {
-                        let ph = &self.phases;
+                    self.models.tension.as_ref().map(|t| {
+                        let ph = &self.state.phases;
                         let mut pairs = Vec::new();
                         for a in (0..ph.len()).filter(|&a| !ph.void[a]) {
                             for b in (a..ph.len()).filter(|&b| !ph.void[b]) {

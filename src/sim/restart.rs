@@ -32,9 +32,9 @@ impl<const D: usize> Simulation<D> {
         comm: &Comm,
         extra: Option<&[Vector<D>]>,
     ) -> (SnapshotData, Vec<f64>) {
-        let p = &self.p;
+        let p = &self.state.p;
         let size = comm.size() as u64;
-        let n_total = self.total;
+        let n_total = self.domain.total;
         let dest = |id: u64| ((id as u128 * size as u128) / n_total.max(1) as u128) as usize;
         let mut order: Vec<usize> = (0..p.n_owned).collect();
         order.sort_unstable_by_key(|&i| p.id[i]);
@@ -99,7 +99,7 @@ impl<const D: usize> Simulation<D> {
         next_output: f64,
         next_checkpoint: f64,
     ) -> Result<(), SimError> {
-        if self.search_copy.len() != self.p.n_owned {
+        if self.domain.search_copy.len() != self.state.p.n_owned {
             return Err(SimError::Internal(
                 "a checkpoint without the search positions of its step".into(),
             ));
@@ -108,14 +108,18 @@ impl<const D: usize> Simulation<D> {
         // resumed in place from it (`--resume`) finds every row it keeps.
         let r = out.flush().map_err(SimError::from);
         agree(comm, r)?;
-        let (data, search) = self.gather(comm, Some(&self.search_copy));
+        let (data, search) = self.gather(comm, Some(&self.domain.search_copy));
         let case = if comm.is_root() {
             self.case.to_toml()?.into_bytes()
         } else {
             Vec::new()
         };
         let case_len = comm.max(case.len() as f64) as usize;
-        let area0: &[u64] = if comm.is_root() { &self.area0 } else { &[] };
+        let area0: &[u64] = if comm.is_root() {
+            &self.diag.area0
+        } else {
+            &[]
+        };
         let extra = CheckpointExtra {
             search_position: &search,
             attrs_f64: vec![
@@ -125,11 +129,11 @@ impl<const D: usize> Simulation<D> {
             attrs_u64: vec![("snapshots", out.snapshot_count() as u64)],
             area0,
             case_toml: &case,
-            area0_len: self.area0.len(),
+            area0_len: self.diag.area0.len(),
             case_len,
         };
         let r = out
-            .write_checkpoint(comm, self.step, self.time, &data, &extra)
+            .write_checkpoint(comm, self.clock.step, self.clock.time, &data, &extra)
             .map(|_| ())
             .map_err(SimError::from);
         agree(comm, r)
@@ -142,17 +146,17 @@ impl<const D: usize> Simulation<D> {
     /// ranks. Collective.
     pub fn restore(&mut self, ck: &Checkpoint, comm: &Comm) -> Result<(), SimError> {
         let fail = |msg: String| ck.error(msg);
-        if ck.dim != D || ck.total as u64 != self.total {
+        if ck.dim != D || ck.total as u64 != self.domain.total {
             return Err(fail(format!(
                 "it holds {} particles in {}D, this case makes {} in {D}D: restart with the case the checkpoint was written from",
-                ck.total, ck.dim, self.total
+                ck.total, ck.dim, self.domain.total
             )));
         }
-        if ck.area0.len() != self.area0.len() {
+        if ck.area0.len() != self.diag.area0.len() {
             return Err(fail(format!(
                 "it has {} fluid pairs, this case {}: restart with the case the checkpoint was written from",
                 ck.area0.len(),
-                self.area0.len()
+                self.diag.area0.len()
             )));
         }
         if ck.time.is_nan() || ck.time >= self.case.time.end {
@@ -174,14 +178,26 @@ impl<const D: usize> Simulation<D> {
         // Pass 1: the state at the last search.
         let r = self.restore_pass(ck, &share, comm, true);
         agree(comm, r)?;
-        let ring = self.periodic.ring(comm.size());
-        migrate(&mut self.p, &self.slabs, comm, self.total, ring)?;
+        let ring = self.domain.periodic.ring(comm.size());
+        migrate(
+            &mut self.state.p,
+            &self.domain.slabs,
+            comm,
+            self.domain.total,
+            ring,
+        )?;
         self.reorder();
         let r = self.layout(comm);
         agree(comm, r)?;
         self.search();
         if comm.size() > 1 && self.rebalance(comm, true)? {
-            migrate(&mut self.p, &self.slabs, comm, self.total, ring)?;
+            migrate(
+                &mut self.state.p,
+                &self.domain.slabs,
+                comm,
+                self.domain.total,
+                ring,
+            )?;
             self.reorder();
             let r = self.layout(comm);
             agree(comm, r)?;
@@ -191,15 +207,17 @@ impl<const D: usize> Simulation<D> {
         // Pass 2: the positions after the last correction; the ghosts follow.
         let r = self.restore_pass(ck, &share, comm, false);
         agree(comm, r)?;
-        let n_owned = self.p.n_owned;
-        self.halo
-            .forward_vectors(comm, n_owned, &mut self.p.pos, true);
-        self.halo
-            .forward_vectors(comm, n_owned, &mut self.p.vel, false);
-        self.time = ck.time;
-        self.step = ck.step;
-        self.area0 = ck.area0.clone();
-        self.resume = Some(Resume {
+        let n_owned = self.state.p.n_owned;
+        self.domain
+            .halo
+            .forward_vectors(comm, n_owned, &mut self.state.p.pos, true);
+        self.domain
+            .halo
+            .forward_vectors(comm, n_owned, &mut self.state.p.vel, false);
+        self.clock.time = ck.time;
+        self.clock.step = ck.step;
+        self.diag.area0 = ck.area0.clone();
+        self.clock.resume = Some(Resume {
             next_output: ck.next_output,
             next_checkpoint: ck.next_checkpoint,
             snapshots: ck.snapshots as usize,
@@ -218,17 +236,17 @@ impl<const D: usize> Simulation<D> {
         comm: &Comm,
         first: bool,
     ) -> Result<(), SimError> {
-        let n_owned = self.p.n_owned;
+        let n_owned = self.state.p.n_owned;
         let size = comm.size();
         // Requests, grouped by the rank whose share holds the id.
         let dest = |id: u64| ((id as usize) / share.chunk).min(size - 1);
         let mut order: Vec<usize> = (0..n_owned).collect();
-        order.sort_by_key(|&i| dest(self.p.id[i]));
+        order.sort_by_key(|&i| dest(self.state.p.id[i]));
         let mut counts = vec![0usize; size];
         for &i in &order {
-            counts[dest(self.p.id[i])] += 1;
+            counts[dest(self.state.p.id[i])] += 1;
         }
-        let ids: Vec<u64> = order.iter().map(|&i| self.p.id[i]).collect();
+        let ids: Vec<u64> = order.iter().map(|&i| self.state.p.id[i]).collect();
         let (asked, asked_counts) = comm.all_to_all_v_counted(&ids, &counts);
         // Replies: a found flag, then the fields of the pass.
         let width = if first { 2 * D + 4 } else { D + 1 };
@@ -255,7 +273,7 @@ impl<const D: usize> Simulation<D> {
         let got = comm.all_to_all_v(&reply, &reply_counts);
         let mut missing = 0usize;
         let mut mismatch: Option<u64> = None;
-        let p = &mut self.p;
+        let p = &mut self.state.p;
         for (n, &i) in order.iter().enumerate() {
             let r = &got[n * width..(n + 1) * width];
             if r[0] != 1.0 {

@@ -1,6 +1,7 @@
 //! Building a simulation from a case: the scene, the slabs, the models, the first layout.
 
-use super::{agree, Simulation};
+use super::{agree, Clock, Diagnostics, Domain, Models, Simulation, State};
+use crate::pressure::step::PressureStep;
 
 use crate::collision::Collision;
 use crate::comm::Comm;
@@ -172,106 +173,121 @@ impl<const D: usize> Simulation<D> {
             overlap: case.collision.overlap * dp,
         });
         let mut sim = Simulation {
-            p: particles,
-            partner_local: Vec::new(),
-            per_phase: None,
-            slabs,
-            halo: Halo::default(),
-            periodic,
-            total,
-            depth_wall,
-            depth,
-            rebalances: 0,
-            collided: 0,
-            pushed: 0,
-            ghost_sum: 0,
-            pending: None,
-            rho: Vec::new(),
-            rho0: Vec::new(),
-            mu: Vec::new(),
-            phases,
-            tension,
-            csf,
-            friction: WallFriction::new(&case)?,
-            shifting: (case.shifting.model == "lind").then_some(Shifting {
-                coefficient: case.shifting.coefficient,
-                dp,
-                re,
-                n0: consts.n0,
-                velocity: ShiftVelocity::from_name(&case.shifting.velocity),
-            }),
-            normals: Vec::new(),
-            band: Vec::new(),
-            sigma: Vec::new(),
-            area0: Vec::new(),
-            closed_domain: false,
-            boxes: pressure::Boxes {
-                dim: D,
-                keys: Vec::new(),
+            clock: Clock {
+                time: 0.0,
+                step: 0,
+                last_dt: 0.0,
+                resume: None,
             },
-            box_side: pressure::coarse::Boxes::side(
-                case.particles.spacing,
-                &case.domain.lo,
-                &case.domain.hi,
-            ),
-            ppe_pure_neumann: None,
-            free_surface: true,
-            nd: vec![0.0; n],
-            div: vec![0.0; n],
-            surface: vec![false; n],
-            scratch: vec![Vector::<D>::zeros(); n],
-            scratch_dx: vec![Vector::<D>::zeros(); n],
-            list: NeighborList::default(),
-            ppe: PpeSystem::default(),
-            cg_ws: CgWork::default(),
-            x: Vec::new(),
-            consts,
-            lattice,
-            re,
-            volume,
-            g,
-            faces,
-            nu_max,
-            grad,
-            source,
-            laplacian,
-            viscosity_mean,
-            viscous_stress,
-            c_ppe,
-            precond,
-            collision,
-            time: 0.0,
-            step: 0,
-            timers: Timers::default(),
-            cg_iter_sum: 0,
-            cg_iter_max: 0,
-            cg_matvec_s: 0.0,
-            cg_matvec_bytes: 0.0,
-            cg_coarse_s: 0.0,
-            last_cg: (0, 0.0),
-            last_dt: 0.0,
-            keep_search: false,
-            search_copy: Vec::new(),
-            resume: None,
+            domain: Domain {
+                partner_local: Vec::new(),
+                slabs,
+                halo: Halo::default(),
+                periodic,
+                total,
+                depth_wall,
+                depth,
+                rebalances: 0,
+                ghost_sum: 0,
+                closed_domain: false,
+                list: NeighborList::default(),
+                faces,
+                keep_search: false,
+                search_copy: Vec::new(),
+            },
+            state: State {
+                p: particles,
+                rho: Vec::new(),
+                rho0: Vec::new(),
+                mu: Vec::new(),
+                phases,
+                nd: vec![0.0; n],
+                div: vec![0.0; n],
+                surface: vec![false; n],
+                scratch: vec![Vector::<D>::zeros(); n],
+                scratch_dx: vec![Vector::<D>::zeros(); n],
+                consts,
+                lattice,
+                re,
+                volume,
+                g,
+            },
+            models: Models {
+                tension,
+                csf,
+                friction: WallFriction::new(&case)?,
+                shifting: (case.shifting.model == "lind").then_some(Shifting {
+                    coefficient: case.shifting.coefficient,
+                    dp,
+                    re,
+                    n0: consts.n0,
+                    velocity: ShiftVelocity::from_name(&case.shifting.velocity),
+                }),
+                normals: Vec::new(),
+                band: Vec::new(),
+                sigma: Vec::new(),
+                nu_max,
+                viscosity_mean,
+                viscous_stress,
+                collision,
+            },
+            pressure: PressureStep {
+                per_phase: None,
+                boxes: pressure::Boxes {
+                    dim: D,
+                    keys: Vec::new(),
+                },
+                box_side: pressure::coarse::Boxes::side(
+                    case.particles.spacing,
+                    &case.domain.lo,
+                    &case.domain.hi,
+                ),
+                ppe_pure_neumann: None,
+                free_surface: true,
+                ppe: PpeSystem::default(),
+                cg_ws: CgWork::default(),
+                x: Vec::new(),
+                grad,
+                source,
+                laplacian,
+                c_ppe,
+                precond,
+            },
+            diag: Diagnostics {
+                collided: 0,
+                pushed: 0,
+                pending: None,
+                area0: Vec::new(),
+                timers: Timers::default(),
+                cg_iter_sum: 0,
+                cg_iter_max: 0,
+                cg_matvec_s: 0.0,
+                cg_matvec_bytes: 0.0,
+                cg_coarse_s: 0.0,
+                last_cg: (0, 0.0),
+            },
             case,
         };
-        sim.closed_domain = (0..D).all(|k| {
-            sim.periodic.axes[k]
-                || (sim.faces.contains(&Face {
+        sim.domain.closed_domain = (0..D).all(|k| {
+            sim.domain.periodic.axes[k]
+                || (sim.domain.faces.contains(&Face {
                     axis: k,
                     high: false,
-                }) && sim.faces.contains(&Face {
+                }) && sim.domain.faces.contains(&Face {
                     axis: k,
                     high: true,
                 }))
         });
-        sim.free_surface = match sim.case.pressure.free_surface.as_str() {
+        sim.pressure.free_surface = match sim.case.pressure.free_surface.as_str() {
             "on" => true,
             "off" => false,
-            _ => !(sim.closed_domain && sim.phases.gas.iter().any(|&g| g)),
+            _ => !(sim.domain.closed_domain && sim.state.phases.gas.iter().any(|&g| g)),
         };
         if sim.case.walls.pair_density == WallPairDensity::PerPhase {
-            sim.per_phase = Some(PerPhase::new(&sim.phases.density, sim.g.as_slice()));
+            sim.pressure.per_phase = Some(PerPhase::new(
+                &sim.state.phases.density,
+                sim.state.g.as_slice(),
+            ));
         }
         sim.reorder();
         let r = sim.layout(comm);
@@ -281,16 +297,22 @@ impl<const D: usize> Simulation<D> {
         // The first cut weighed particles by kind; now that every particle has its
         // neighbours, cut again by work (whatever the imbalance: it costs one search).
         if comm.size() > 1 && sim.rebalance(comm, true)? {
-            let ring = sim.periodic.ring(comm.size());
-            migrate(&mut sim.p, &sim.slabs, comm, sim.total, ring)?;
+            let ring = sim.domain.periodic.ring(comm.size());
+            migrate(
+                &mut sim.state.p,
+                &sim.domain.slabs,
+                comm,
+                sim.domain.total,
+                ring,
+            )?;
             sim.reorder();
             let r = sim.layout(comm);
             agree(comm, r)?;
             sim.search();
             sim.smooth_density(comm);
         }
-        sim.ghost_sum = sim.halo.ghosts() as u64;
-        sim.area0 = sim.interface_totals(comm);
+        sim.domain.ghost_sum = sim.domain.halo.ghosts() as u64;
+        sim.diag.area0 = sim.interface_totals(comm);
         Ok(sim)
     }
 }

@@ -33,7 +33,7 @@ impl<const D: usize> Simulation<D> {
         for a in axis_names(D) {
             h.push(format!("fluid_max_{a}"));
         }
-        let ph = &self.phases;
+        let ph = &self.state.phases;
         if ph.with_particles() > 1 {
             for (a, b) in ph.pairs() {
                 let (a, b) = (&ph.names[a], &ph.names[b]);
@@ -60,7 +60,7 @@ impl<const D: usize> Simulation<D> {
     /// The multiphase columns of stats.csv (see `stats_header`). Collective (three
     /// reductions) when the case has several fluids.
     pub(super) fn phase_stats(&self, comm: &Comm, row: &mut Vec<String>) {
-        let ph = &self.phases;
+        let ph = &self.state.phases;
         let nf = ph.len();
         if ph.with_particles() < 2 {
             return;
@@ -68,7 +68,7 @@ impl<const D: usize> Simulation<D> {
         let area = self.interface_totals(comm);
         for (k, &n) in area.iter().enumerate() {
             row.push(n.to_string());
-            let a0 = self.area0.get(k).copied().unwrap_or(0);
+            let a0 = self.diag.area0.get(k).copied().unwrap_or(0);
             row.push(if a0 > 0 {
                 format!("{:.6e}", n as f64 / a0 as f64)
             } else {
@@ -77,7 +77,7 @@ impl<const D: usize> Simulation<D> {
         }
         // Per fluid: sums (count, position D, vertical velocity) and maxima (max z, -min z,
         // max x, -min x).
-        let p = &self.p;
+        let p = &self.state.p;
         let (ns, nm) = (D + 2, 4);
         let mut sums = vec![0.0; nf * ns];
         let mut maxs = vec![f64::NEG_INFINITY; nf * nm];
@@ -127,7 +127,7 @@ impl<const D: usize> Simulation<D> {
     /// One row of stats.csv; fails on non-finite velocity or pressure.
     /// Collective: every rank makes the same reductions, the error comes after them.
     pub fn stats_row(&self, comm: &Comm) -> Result<Vec<String>, SimError> {
-        let p = &self.p;
+        let p = &self.state.p;
         let mut bad: Option<SimError> = None;
         let mut umax: f64 = 0.0;
         let mut ke = 0.0;
@@ -150,8 +150,8 @@ impl<const D: usize> Simulation<D> {
             if let Some(field) = field {
                 bad.get_or_insert(SimError::NonFinite {
                     field,
-                    step: self.step,
-                    time: self.time,
+                    step: self.clock.step,
+                    time: self.clock.time,
                     id: p.id[i],
                 });
                 continue;
@@ -163,15 +163,15 @@ impl<const D: usize> Simulation<D> {
                         id: p.id[i],
                         speed: u2.sqrt(),
                         limit,
-                        step: self.step,
-                        time: self.time,
+                        step: self.clock.step,
+                        time: self.clock.time,
                     });
                 }
             }
             umax = umax.max(u2);
-            ke += 0.5 * self.phases.density[p.fluid[i] as usize] * self.volume * u2;
+            ke += 0.5 * self.state.phases.density[p.fluid[i] as usize] * self.state.volume * u2;
             nf += 1;
-            if self.surface[i] {
+            if self.state.surface[i] {
                 ns += 1;
             }
             for k in 0..D {
@@ -195,11 +195,11 @@ impl<const D: usize> Simulation<D> {
             hi[k] = mx[1 + D + k];
         }
         let mut row = vec![
-            self.step.to_string(),
-            format!("{:.9e}", self.time),
-            format!("{:.6e}", self.last_dt),
-            self.last_cg.0.to_string(),
-            format!("{:.3e}", self.last_cg.1),
+            self.clock.step.to_string(),
+            format!("{:.9e}", self.clock.time),
+            format!("{:.6e}", self.clock.last_dt),
+            self.diag.last_cg.0.to_string(),
+            format!("{:.3e}", self.diag.last_cg.1),
             format!("{umax:.6e}"),
             format!("{ke:.9e}"),
             nf.to_string(),
@@ -221,21 +221,21 @@ impl<const D: usize> Simulation<D> {
     /// Interface particles of every fluid pair (Phases::pairs order), over all ranks
     /// (seed eqs. 11 and 16). Needs the neighbour list. Collective when there are pairs.
     pub(super) fn interface_totals(&self, comm: &Comm) -> Vec<u64> {
-        let pairs = self.phases.pairs();
+        let pairs = self.state.phases.pairs();
         if pairs.is_empty() {
             return Vec::new();
         }
-        let nf = self.phases.len();
-        let beta = self.case.surface_tension.beta * self.consts.count0 as f64;
+        let nf = self.state.phases.len();
+        let beta = self.case.surface_tension.beta * self.state.consts.count0 as f64;
         let (pos, kind, fluid, list, re) = (
-            &self.p.pos,
-            &self.p.kind,
-            &self.p.fluid,
-            &self.list,
-            self.re,
+            &self.state.p.pos,
+            &self.state.p.kind,
+            &self.state.p.fluid,
+            &self.domain.list,
+            self.state.re,
         );
         // counts[a * nf + b]: particles of a on its interface with b.
-        let counts = (0..self.p.n_owned)
+        let counts = (0..self.state.p.n_owned)
             .into_par_iter()
             .with_min_len(4096)
             .filter(|&i| kind[i] == Kind::Fluid)

@@ -167,38 +167,38 @@ pub fn fmt_secs(s: f64) -> String {
 
 impl<const D: usize> Simulation<D> {
     pub(super) fn summary(&self, wall: f64, out: &Output, comm: &Comm) -> Summary {
-        let n = comm.sum_u64(self.p.n_owned as u64) as usize;
-        let nf = comm.sum_u64(self.p.count(Kind::Fluid) as u64) as usize;
-        let ps = (n as f64 * self.step.max(1) as f64).max(1.0);
+        let n = comm.sum_u64(self.state.p.n_owned as u64) as usize;
+        let nf = comm.sum_u64(self.state.p.count(Kind::Fluid) as u64) as usize;
+        let ps = (n as f64 * self.clock.step.max(1) as f64).max(1.0);
         let mut us = std::collections::BTreeMap::new();
         let mut total = 0.0;
         for ph in PHASES {
-            let s = comm.max(self.timers.seconds(ph));
+            let s = comm.max(self.diag.timers.seconds(ph));
             total += s;
             us.insert(ph.key().to_string(), s / ps * 1e6);
         }
-        let pressure = comm.max(self.timers.seconds(Phase::Assembly))
-            + comm.max(self.timers.seconds(Phase::Cg));
+        let pressure = comm.max(self.diag.timers.seconds(Phase::Assembly))
+            + comm.max(self.diag.timers.seconds(Phase::Cg));
         us.insert("total".into(), total / ps * 1e6);
         us.insert(
             "non_pressure".into(),
-            (total - pressure - comm.max(self.timers.seconds(Phase::Output))) / ps * 1e6,
+            (total - pressure - comm.max(self.diag.timers.seconds(Phase::Output))) / ps * 1e6,
         );
-        let steps = self.step.max(1) as f64;
+        let steps = self.clock.step.max(1) as f64;
         let c = comm.counters.get();
         let load = self.load();
         let loads = comm.all_gather_f64(load);
         let mean_load = loads.iter().sum::<f64>() / loads.len() as f64;
         let mine = [
-            self.p.n_owned as f64,
-            self.halo.ghosts() as f64,
-            self.ghost_sum as f64 / (self.step + 1) as f64,
+            self.state.p.n_owned as f64,
+            self.domain.halo.ghosts() as f64,
+            self.domain.ghost_sum as f64 / (self.clock.step + 1) as f64,
             c.neighbour_bytes as f64 / steps,
-            self.timers.seconds(Phase::Halo),
-            self.timers.seconds(Phase::Migration),
+            self.diag.timers.seconds(Phase::Halo),
+            self.diag.timers.seconds(Phase::Migration),
             c.reduction_seconds,
             c.reductions as f64 / steps,
-            self.cg_coarse_s,
+            self.diag.cg_coarse_s,
         ];
         let gathered: Vec<Vec<f64>> = mine.iter().map(|&v| comm.all_gather_f64(v)).collect();
         let per_rank = (0..comm.size())
@@ -222,27 +222,27 @@ impl<const D: usize> Simulation<D> {
             .collect();
         Summary {
             wall_seconds: wall,
-            steps: self.step,
-            time: self.time,
+            steps: self.clock.step,
+            time: self.clock.time,
             particles: n,
             fluid_particles: nf,
             ranks: comm.size(),
             threads: rayon::current_num_threads(),
-            cg_mean_iterations: self.cg_iter_sum as f64 / self.step.max(1) as f64,
-            cg_max_iterations: self.cg_iter_max,
-            cg_matvec_gbytes_per_s: if self.cg_matvec_s > 0.0 {
-                self.cg_matvec_bytes / self.cg_matvec_s / 1e9
+            cg_mean_iterations: self.diag.cg_iter_sum as f64 / self.clock.step.max(1) as f64,
+            cg_max_iterations: self.diag.cg_iter_max,
+            cg_matvec_gbytes_per_s: if self.diag.cg_matvec_s > 0.0 {
+                self.diag.cg_matvec_bytes / self.diag.cg_matvec_s / 1e9
             } else {
                 0.0
             },
-            neighbours_per_particle: comm.sum_u64(self.list.indices.len() as u64) as f64
+            neighbours_per_particle: comm.sum_u64(self.domain.list.indices.len() as u64) as f64
                 / n.max(1) as f64,
             us_per_particle_step: us,
             snapshots: out.snapshots_written(),
             output_bytes: out.bytes_written,
-            rebalances: self.rebalances,
-            collisions: comm.sum_u64(self.collided),
-            overlap_pushes: comm.sum_u64(self.pushed),
+            rebalances: self.domain.rebalances,
+            collisions: comm.sum_u64(self.diag.collided),
+            overlap_pushes: comm.sum_u64(self.diag.pushed),
             per_rank,
         }
     }

@@ -1,0 +1,23 @@
+//! Counters and timers of a run, for stats.csv and the summary.
+
+use crate::error::SimError;
+use crate::timers::Timers;
+
+/// Per-phase timers, CG figures, collision counts and the first interface counts.
+pub(crate) struct Diagnostics {
+    /// Particle-steps changed by the collision model: velocity exchanges, overlap pushes.
+    pub(crate) collided: u64,
+    pub(crate) pushed: u64,
+    /// An error of rank 0's output, raised at the next agreement point.
+    pub(crate) pending: Option<SimError>,
+    /// Interface particles of each fluid pair at the start (seed eq. 16's A0).
+    pub(crate) area0: Vec<u64>,
+    pub(crate) timers: Timers,
+    pub(crate) cg_iter_sum: u64,
+    pub(crate) cg_iter_max: usize,
+    pub(crate) cg_matvec_s: f64,
+    pub(crate) cg_matvec_bytes: f64,
+    /// Seconds building the additive preconditioner's coarse space (within the CG phase).
+    pub(crate) cg_coarse_s: f64,
+    pub(crate) last_cg: (usize, f64),
+}
