@@ -1,9 +1,12 @@
 //! Counters and timers of a run, for stats.csv and the summary.
 
+use super::StepPhase;
 use crate::error::SimError;
+use crate::pressure::CgStats;
 use crate::timers::Timers;
 
 /// Per-phase timers, CG figures, collision counts and the first interface counts.
+#[derive(Default)]
 pub(crate) struct Diagnostics {
     /// Particle-steps changed by the collision model: velocity exchanges, overlap pushes.
     pub(crate) collided: u64,
@@ -20,4 +23,18 @@ pub(crate) struct Diagnostics {
     /// Seconds building the additive preconditioner's coarse space (within the CG phase).
     pub(crate) cg_coarse_s: f64,
     pub(crate) last_cg: (usize, f64),
+    /// The phases each step ran, in order, when traced (tests).
+    pub(crate) trace: Option<Vec<StepPhase>>,
+}
+
+impl Diagnostics {
+    /// Adds one solve's figures.
+    pub(crate) fn record_cg(&mut self, st: &CgStats) {
+        self.cg_iter_sum += st.iterations as u64;
+        self.cg_iter_max = self.cg_iter_max.max(st.iterations);
+        self.cg_matvec_s += st.matvec_seconds;
+        self.cg_matvec_bytes += st.matvec_bytes;
+        self.cg_coarse_s += st.coarse_seconds;
+        self.last_cg = (st.iterations, st.residual);
+    }
 }

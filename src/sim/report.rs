@@ -309,7 +309,7 @@ impl<const D: usize> Simulation<D> {
             counts: scene_counts,
             lattice: self.state.lattice,
             consts: self.state.consts,
-            limits: DtLimits::new(&self.case, 0.0, self.models.nu_max, self.state.g.norm()),
+            limits: DtLimits::new(&self.case, 0.0, self.models.nu_max, self.models.g.norm()),
             memory_bytes: (bytes_per_particle::<D>(nb) * n as f64) as usize,
             fluid_names: self
                 .case
@@ -324,7 +324,7 @@ impl<const D: usize> Simulation<D> {
                 })
                 .collect(),
             particle_volume: self.state.volume,
-            laplacian: (self.pressure.laplacian, self.pressure.c_ppe),
+            laplacian: (self.pressure.params.laplacian, self.pressure.params.c_lap),
             tension: self
                 .models
                 .csf

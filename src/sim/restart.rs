@@ -5,7 +5,6 @@ use super::{agree, Resume, Simulation};
 use crate::checkpoint::Checkpoint;
 use crate::comm::{Comm, Reduce};
 use crate::error::SimError;
-use crate::halo::migrate;
 use crate::output::{CheckpointExtra, Output, SnapshotData};
 use crate::particles::Particles;
 use crate::Vector;
@@ -178,32 +177,13 @@ impl<const D: usize> Simulation<D> {
         // Pass 1: the state at the last search.
         let r = self.restore_pass(ck, &share, comm, true);
         agree(comm, r)?;
-        let ring = self.domain.periodic.ring(comm.size());
-        migrate(
-            &mut self.state.p,
-            &self.domain.slabs,
-            comm,
-            self.domain.total,
-            ring,
-        )?;
-        self.reorder();
-        let r = self.layout(comm);
-        agree(comm, r)?;
-        self.search();
-        if comm.size() > 1 && self.rebalance(comm, true)? {
-            migrate(
-                &mut self.state.p,
-                &self.domain.slabs,
-                comm,
-                self.domain.total,
-                ring,
-            )?;
-            self.reorder();
-            let r = self.layout(comm);
-            agree(comm, r)?;
-            self.search();
+        self.domain.exchange(comm, &mut self.state.p)?;
+        self.relayout(comm)?;
+        if comm.size() > 1 && self.rebalance_now(comm)? {
+            self.domain.exchange(comm, &mut self.state.p)?;
+            self.relayout(comm)?;
         }
-        self.smooth_density(comm);
+        self.state.wall_density(comm, &self.domain);
         // Pass 2: the positions after the last correction; the ghosts follow.
         let r = self.restore_pass(ck, &share, comm, false);
         agree(comm, r)?;

@@ -128,7 +128,7 @@ impl<const D: usize> Simulation<D> {
                         dt_min,
                         step: self.clock.step,
                         time: self.clock.time,
-                        max_speed: comm.max(self.fluid_max_speed()),
+                        max_speed: comm.max(self.state.fluid_max_speed()),
                     });
                 } else if 2.0 * dt > left {
                     // Two equal steps to time.end, never a full one and a sliver: the PPE's

@@ -1,9 +1,19 @@
 //! The particle state and the per-particle fields every phase reads: density, viscosity,
 //! number density, divergence, the free-surface flags.
 
+use rayon::prelude::*;
+
+use super::{Domain, MIN_LEN};
+use crate::comm::Comm;
+use crate::config::WallPairDensity;
 use crate::lattice::{Lattice, LatticeConstants};
 use crate::multiphase::Phases;
+use crate::multiphase::{harmonic_density, nearest_density, smoothed_density};
+use crate::neighbor::CellGrid;
+use crate::particles::Kind;
 use crate::particles::Particles;
+use crate::pressure::step::{CorrectState, StepInputs};
+use crate::timers::{Phase, Timers};
 use crate::Vector;
 
 /// The particles, their material fields and the lattice they were laid on.
@@ -25,5 +35,208 @@ pub(crate) struct State<const D: usize> {
     pub(crate) lattice: Lattice,
     pub(crate) re: f64,
     pub(crate) volume: f64,
-    pub(crate) g: Vector<D>,
+    /// How the free surface is judged (phase 8).
+    pub(crate) surface_rule: SurfaceRule,
+    /// How a wall particle takes its density from the fluids (`walls.pair_density`).
+    pub(crate) wall_rule: WallPairDensity,
+}
+
+/// How phase 8 judges the free surface (`pressure.free_surface`, `pressure.surface_beta`,
+/// `pressure.surface_density`, `walls.surface`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SurfaceRule {
+    /// The judgement is on.
+    pub(crate) judge: bool,
+    /// A particle with fewer than `beta` N0 neighbours, or a number density below
+    /// `density` n0, is on the free surface.
+    pub(crate) beta: f64,
+    pub(crate) density: f64,
+    /// Walls are judged by the fluid side of their neighbourhood.
+    pub(crate) fluid_side: bool,
+}
+
+/// Sets `out[i] = f(i)` for each i of `out`, in parallel (the owned particles' loop).
+pub(crate) fn par_each<T: Send>(out: &mut [T], f: impl Fn(usize) -> T + Sync + Send) {
+    out.par_iter_mut()
+        .enumerate()
+        .with_min_len(MIN_LEN)
+        .for_each(|(i, o)| *o = f(i));
+}
+
+/// `par_each` over the fluid particles: `f(i)` for a fluid particle, `other` for the rest.
+pub(crate) fn par_fluid<T: Send + Copy + Sync>(
+    out: &mut [T],
+    kind: &[Kind],
+    other: T,
+    f: impl Fn(usize) -> T + Sync + Send,
+) {
+    par_each(out, |i| if kind[i] == Kind::Fluid { f(i) } else { other });
+}
+
+impl<const D: usize> State<D> {
+    /// What the pressure solve reads of the state.
+    pub(crate) fn step_inputs(&self) -> StepInputs<'_, D> {
+        StepInputs {
+            p: &self.p,
+            rho: &self.rho,
+            surface: &self.surface,
+            nd: &self.nd,
+            div: &self.div,
+        }
+    }
+
+    /// What the correction changes and reads of the state.
+    pub(crate) fn correct_state(&mut self) -> CorrectState<'_, D> {
+        CorrectState {
+            p: &mut self.p,
+            rho: &self.rho,
+            surface: &self.surface,
+            scratch: &mut self.scratch,
+        }
+    }
+
+    /// Sizes the per-particle fields for owned + ghost particles after a new ghost layer:
+    /// density and viscosity from each particle's fluid, the rest kept or zeroed.
+    pub(crate) fn fit_fields(&mut self) {
+        let n = self.p.len();
+        let ph = &self.phases;
+        self.rho.clear();
+        let fluid = &self.p.fluid;
+        self.rho
+            .extend(fluid.iter().map(|&f| ph.density[f.max(0) as usize]));
+        if ph.wall_smoothing {
+            self.rho0.clear();
+            self.rho0.extend_from_slice(&self.rho);
+        }
+        self.mu.clear();
+        self.mu.extend(
+            fluid
+                .iter()
+                .map(|&f| ph.dynamic_viscosity[f.max(0) as usize]),
+        );
+        self.nd.resize(n, 0.0);
+        self.div.resize(n, 0.0);
+        self.surface.resize(n, false);
+        self.scratch.resize(n, Vector::<D>::zeros());
+        self.scratch_dx.resize(n, Vector::<D>::zeros());
+    }
+
+    /// Sorts the owned particles by cell for memory locality (ghosts are dropped first;
+    /// `Domain::layout` rebuilds them and the fields).
+    pub(crate) fn reorder(&mut self) {
+        self.p.truncate_to_owned();
+        let grid = CellGrid::build(&self.p.pos, &self.p.id, self.re);
+        let perm = grid.cell_order(self.p.n_owned);
+        self.p.permute(&perm);
+    }
+
+    /// Phase 6, wall density: the smoothed density (multiphase.rs) of the owned wall
+    /// particles, and of the fluid ones where smoothing is on, then of the ghosts. Needs
+    /// the neighbour list. Nothing to do with one density. Collective.
+    pub(crate) fn wall_density(&mut self, comm: &Comm, domain: &Domain<D>) {
+        if !self.phases.wall_smoothing {
+            return;
+        }
+        let fluids_too = self.phases.smoothing;
+        let rule = self.wall_rule;
+        let n_owned = self.p.n_owned;
+        let (pos, kind, rho0, list, re) =
+            (&self.p.pos, &self.p.kind, &self.rho0, &domain.list, self.re);
+        self.rho[..n_owned]
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .for_each(|(i, r)| {
+                if kind[i] == Kind::Wall && rule == WallPairDensity::Harmonic {
+                    *r = harmonic_density(i, pos, kind, rho0, list, re);
+                } else if kind[i] == Kind::Wall && rule == WallPairDensity::Nearest {
+                    *r = nearest_density(i, pos, kind, rho0, list, re);
+                } else if kind[i] == Kind::Wall || (fluids_too && kind[i] == Kind::Fluid) {
+                    *r = smoothed_density(i, pos, kind, rho0, list, re);
+                }
+            });
+        domain.halo.forward(comm, n_owned, &mut self.rho);
+    }
+
+    /// Phase 8, free-surface judgement: the number density n*, the divergence of u* and
+    /// the free-surface flags of the owned particles, then the flags of the ghosts.
+    /// Collective.
+    pub(crate) fn judge_free_surface(
+        &mut self,
+        comm: &Comm,
+        domain: &Domain<D>,
+        timers: &mut Timers,
+    ) {
+        let n_owned = self.p.n_owned;
+        let re = self.re;
+        let c_grad = D as f64 / self.consts.n0;
+        timers.time(Phase::Density, || {
+            let (pos, vel, kind, list) = (&self.p.pos, &self.p.vel, &self.p.kind, &domain.list);
+            // Neither a gas particle nor a particle with a gas neighbour is a free-surface
+            // (Dirichlet) particle: gas particles cluster and thin out inside a bubble, and
+            // a Dirichlet p = 0 in or next to the gas collapses the bubble's pressure. The
+            // free surface is that of a liquid (or wall) facing void.
+            let (gas, fluid) = (&self.phases.gas, &self.p.fluid);
+            let any_gas = gas.iter().any(|&g| g);
+            let rule = self.surface_rule;
+            let beta_n0 = rule.beta * self.consts.count0 as f64;
+            let beta_nd = rule.density * self.consts.n0;
+            let (beta, count0) = (rule.beta, self.consts.count0 as f64);
+            self.nd[..n_owned]
+                .par_iter_mut()
+                .zip(self.div[..n_owned].par_iter_mut())
+                .zip(self.surface[..n_owned].par_iter_mut())
+                .enumerate()
+                .with_min_len(MIN_LEN)
+                .for_each(|(i, ((n, dv), s))| {
+                    let ui = vel[i];
+                    let mut nn = 0.0;
+                    let mut cc = 0u32;
+                    let mut d = 0.0;
+                    let mut near_gas = false;
+                    let mut solid = 0u32;
+                    list.for_each_within(i, pos, re, |j, rij, r2, w| {
+                        nn += w;
+                        cc += 1;
+                        solid += u32::from(kind[j] != Kind::Fluid);
+                        d += (vel[j] - ui).dot(&rij) * w / r2;
+                        if any_gas && kind[j] == Kind::Fluid {
+                            near_gas |= gas[fluid[j] as usize];
+                        }
+                    });
+                    *n = nn;
+                    *dv = d * c_grad;
+                    let is_gas = kind[i] == Kind::Fluid && gas[fluid[i] as usize];
+                    *s = rule.judge
+                        && kind[i] != Kind::Dummy
+                        && !is_gas
+                        && !near_gas
+                        && if rule.fluid_side && kind[i] == Kind::Wall {
+                            // The fluid side of the neighbourhood against its share of N0.
+                            ((cc - solid) as f64) < beta * (count0 - solid as f64)
+                        } else {
+                            (cc as f64) < beta_n0 || nn < beta_nd
+                        };
+                });
+        });
+        timers.time(Phase::Halo, || {
+            domain.halo.forward_bool(comm, n_owned, &mut self.surface)
+        });
+    }
+
+    /// The largest speed of an owned fluid particle.
+    pub(crate) fn fluid_max_speed(&self) -> f64 {
+        let (vel, kind) = (&self.p.vel, &self.p.kind);
+        (0..self.p.n_owned)
+            .into_par_iter()
+            .with_min_len(4096)
+            .filter(|&i| kind[i] == Kind::Fluid)
+            .map(|i| vel[i].norm())
+            .reduce(|| 0.0, f64::max)
+    }
+
+    /// The Laplacian model's constant 2 D / (lambda n0) of the explicit viscous term.
+    pub(crate) fn c_lap(&self) -> f64 {
+        2.0 * D as f64 / (self.consts.lambda * self.consts.n0)
+    }
 }

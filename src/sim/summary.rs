@@ -186,7 +186,7 @@ impl<const D: usize> Simulation<D> {
         );
         let steps = self.clock.step.max(1) as f64;
         let c = comm.counters.get();
-        let load = self.load();
+        let load = self.domain.load(self.state.p.n_owned);
         let loads = comm.all_gather_f64(load);
         let mean_load = loads.iter().sum::<f64>() / loads.len() as f64;
         let mine = [
