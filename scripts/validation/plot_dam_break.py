@@ -1,0 +1,68 @@
+"""Dam-break surge front Z(T) against Koshizuka & Oka (1996) and the Ritter solution.
+
+usage: scripts/.venv/bin/python scripts/validation/plot_dam_break.py OUT_DIR [OUT_DIR ...] --png FILE
+
+Z = (fluid_max_x + d_p/2) / L and T = t sqrt(2g/L), L = 0.146 m. Also prints the relative
+error (Z_sim - Z_data) / Z_data at each tabulated T <= 3 (nearest stats row).
+"""
+import argparse
+import tomllib
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+L, G = 0.146, 9.81
+DATA_T = np.array([0, 0.381, 0.769, 1.153, 1.537, 1.935, 2.323, 2.719, 3.096])
+DATA_Z = np.array([1.0, 1.111, 1.252, 1.505, 1.892, 2.241, 2.615, 3.003, 3.624])
+
+
+def load(out_dir):
+    """Label, T and Z of one run directory."""
+    case = tomllib.loads((out_dir / "case.toml").read_text())
+    dp = case["particles"]["spacing"]
+    stats = np.genfromtxt(out_dir / "stats.csv", delimiter=",", names=True)
+    t = np.atleast_1d(stats["time"]) * np.sqrt(2 * G / L)
+    z = (np.atleast_1d(stats["fluid_max_x"]) + dp / 2) / L
+    return f"{case['name']}, d_p = {dp:g}", t, z
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out_dirs", nargs="+", type=Path)
+    ap.add_argument("--png", required=True, type=Path)
+    args = ap.parse_args()
+
+    runs = [load(d) for d in args.out_dirs]
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for label, t, z in runs:
+        keep = t <= 3.5
+        ax.plot(t[keep], z[keep], label=label)
+    ax.plot(DATA_T, DATA_Z, "ko", mfc="none", label="Koshizuka & Oka (1996)")
+    tr = np.linspace(0, 3.5, 2)
+    ax.plot(tr, 1 + 2 * tr, "k--", lw=0.8, label="Ritter, Z = 1 + 2T")
+    ax.set(xlabel=r"$T = t\sqrt{2g/L}$", ylabel=r"$Z = x_{front}/L$", xlim=(0, 3.5), ylim=(1, 4.1))
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    args.png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.png, dpi=150)
+    print(f"wrote {args.png}")
+
+    table = DATA_T <= 3
+    print("relative error (Z_sim - Z_data) / Z_data at the nearest stats row")
+    print(f"{'T':>6} {'Z_data':>7} " + " ".join(f"{label:>28}" for label, _, _ in runs))
+    for td, zd in zip(DATA_T[table], DATA_Z[table]):
+        cells = []
+        for _, t, z in runs:
+            i = np.abs(t - td).argmin()
+            near = abs(t[i] - td) <= 0.05  # blank where the run does not reach td
+            cells.append(f"{(z[i] - zd) / zd:+28.3%}" if near else f"{'-':>28}")
+        print(f"{td:6.3f} {zd:7.3f} " + " ".join(cells))
+
+
+if __name__ == "__main__":
+    main()

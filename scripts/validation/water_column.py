@@ -1,0 +1,80 @@
+#!/usr/bin/env python3
+"""The column of the lower liquid that a bubble pulls up through a liquid/liquid interface
+(seed Figs. 9-10; docs/validation.md, "Seed cases"): per snapshot, its cross-section by height
+and its neck, the narrowest section between the interface and the column's top.
+
+The column is the lower liquid's particles more than 2 d_p above its initial top (the
+interface) and within `--radius` of the tank's vertical axis. In horizontal slabs of
+`--slab` d_p, its area is (particles in the slab) x (volume per particle) / (slab thickness)
+and its equivalent diameter d_eq = 2 sqrt(area / pi). The neck is the slab of least d_eq
+below the column's top slab; a slab with no particle between the interface and the top means
+the column is cut (pinched off).
+
+usage: scripts/.venv/bin/python scripts/validation/water_column.py RUN [--times 0.2,0.3,0.6]
+       [--liquid water] [--radius 0.03] [--slab 2]
+"""
+import argparse
+import glob
+import math
+import os
+import re
+
+import h5py
+import numpy as np
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("run")
+    ap.add_argument("--times", default="0.2,0.3,0.4,0.5,0.6")
+    ap.add_argument("--liquid", default="water", help="the lower liquid's name in the case")
+    ap.add_argument("--radius", type=float, default=0.03, help="distance from the axis [m]")
+    ap.add_argument("--slab", type=float, default=2.0, help="slab thickness [d_p]")
+    args = ap.parse_args()
+    case = open(os.path.join(args.run, "case.toml")).read()
+    dp = float(re.search(r"^spacing = ([0-9.eE+-]+)", case, re.M).group(1))
+    lattice = re.search(r'^lattice = "(\w+)"', case, re.M).group(1)
+    names = re.findall(r'^\[\[fluid\]\]\s*\nname = "([^"]+)"', case, re.M)
+    if args.liquid not in names:
+        raise SystemExit(f"water_column.py: no fluid {args.liquid!r} in the case ({names})")
+    liquid = names.index(args.liquid)
+    vp = dp ** 3 / math.sqrt(2) if lattice == "hcp" else dp ** 3
+    snaps = sorted(glob.glob(os.path.join(args.run, "snapshots", "snap_*.h5")))
+    times = [(float(h5py.File(f, "r").attrs["time"]), f) for f in snaps]
+    first = h5py.File(times[0][1], "r")
+    x0, k0, f0 = first["position"][:], first["kind"][:], first["fluid"][:]
+    lower = x0[(k0 == 0) & (f0 == liquid)]
+    axis = np.array([0.5 * (x0[:, 0].min() + x0[:, 0].max()), 0.5 * (x0[:, 1].min() + x0[:, 1].max())])
+    interface = lower[:, 2].max()
+    dz = args.slab * dp
+    print(f"{args.run}: {args.liquid} column above its initial top z = {interface * 1e3:.1f} mm, "
+          f"within {args.radius * 1e3:.0f} mm of the axis, slabs of {dz * 1e3:.1f} mm; d_eq [mm]")
+    for tt in [float(s) for s in args.times.split(",")]:
+        t, f = min(times, key=lambda p: abs(p[0] - tt))
+        h = h5py.File(f, "r")
+        x, k, fl = h["position"][:], h["kind"][:], h["fluid"][:]
+        m = (k == 0) & (fl == liquid) & (x[:, 2] > interface + 2 * dp)
+        m &= np.hypot(x[:, 0] - axis[0], x[:, 1] - axis[1]) < args.radius
+        z = x[m, 2]
+        if len(z) == 0:
+            print(f"  t = {t:.3f} s: no column")
+            continue
+        z0 = interface + 2 * dp
+        nb = int(math.ceil((z.max() - z0) / dz))
+        counts = np.bincount(np.minimum(((z - z0) / dz).astype(int), nb - 1), minlength=nb)
+        deq = 2e3 * np.sqrt(counts * vp / dz / math.pi)  # [mm]
+        top = nb - 1
+        gap = [b for b in range(top) if counts[b] == 0]
+        inner = range(0, max(top, 1))
+        neck = min(inner, key=lambda b: deq[b])
+        zc = lambda b: (z0 + (b + 0.5) * dz) * 1e3
+        profile = " ".join(f"{zc(b):.0f}:{deq[b]:.1f}" for b in range(nb))
+        state = (f"cut at z = {zc(gap[0]):.0f} mm" if gap else
+                 f"neck d_eq {deq[neck]:.1f} mm at z = {zc(neck):.0f} mm")
+        print(f"  t = {t:.3f} s: top {z.max() * 1e3:.0f} mm, {len(z)} particles, {state}; "
+              f"widest {deq.max():.1f} mm at z = {zc(int(np.argmax(deq))):.0f} mm")
+        print(f"    z:d_eq {profile}")
+
+
+if __name__ == "__main__":
+    main()
