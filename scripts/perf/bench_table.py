@@ -6,10 +6,12 @@ Standard library only, so the benchmark needs no virtual environment.
 import csv
 import statistics
 import sys
-import tomllib
 from pathlib import Path
 
-# (column heading, summary key, format); keys under us_per_particle_step are "us.<key>"
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io  # noqa: E402
+
+# (column heading, figure of mpsflow_post.io.figure, format)
 COLUMNS = [
     ("particles", "particles", "{:.0f}"),
     ("fluid", "fluid_particles", "{:.0f}"),
@@ -28,23 +30,14 @@ COLUMNS = [
 ]
 
 
-def value(summary, key):
-    if key == "per_fluid":  # whole step per fluid particle-step
-        us = summary["us_per_particle_step"]["total"]
-        return us * summary["particles"] / summary["fluid_particles"]
-    if key.startswith("us."):
-        return summary["us_per_particle_step"][key[3:]]
-    return summary[key]
-
-
 def row(bench_dir):
     """Case, d_p, threads (from the directory name <case>_<dp>_<threads>t) and medians."""
     name, dp, threads = bench_dir.name.rsplit("_", 2)
     runs = sorted(bench_dir.glob("run*/summary.toml"))
     if not runs:
         sys.exit(f"bench_table: no run*/summary.toml in {bench_dir}")
-    summaries = [tomllib.loads(p.read_text()) for p in runs]
-    medians = [statistics.median(value(s, key) for s in summaries) for _, key, _ in COLUMNS]
+    summaries = [io.summary(p.parent) for p in runs]
+    medians = [statistics.median(io.figure(s, key) for s in summaries) for _, key, _ in COLUMNS]
     return [name, dp, threads.rstrip("t")] + medians
 
 

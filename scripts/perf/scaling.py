@@ -13,7 +13,10 @@ import os
 import statistics
 import subprocess
 import sys
-import tomllib
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, plots  # noqa: E402
 
 CASE = "cases/dam_break_3d.toml"
 WEAK_CASE = "cases/hydrostatic_3d.toml"
@@ -24,15 +27,14 @@ def run(out, ranks, threads, dp, steps, case=CASE, sets=()):
     cmd = []
     if ranks > 1:
         cmd = ["mpirun", "--oversubscribe", "--bind-to", "none", "-np", str(ranks)]
-    cmd += ["./target/release/mpsflow", "run", case, "--out", out, "--force", "--quiet",
+    cmd += [io.binary(), "run", case, "--out", out, "--force", "--quiet",
             "--threads", str(threads), "--set", f"particles.spacing={dp}",
             "--set", f"time.max_steps={steps}", "--set", "time.end=100",
             "--set", "output.interval=0"]
     for s in sets:
         cmd += ["--set", s]
     subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
-    with open(os.path.join(out, "summary.toml"), "rb") as f:
-        return tomllib.load(f)
+    return io.summary(out)
 
 
 def weak_sets(ranks):
@@ -132,9 +134,7 @@ def main():
               + ("  oversubscribed" if x["oversubscribed"] else ""))
     print(f"wrote {path}")
     try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        plt = plots.pyplot()
     except ImportError:
         print("matplotlib missing: no plot (scripts/setup --plots)", file=sys.stderr)
         return
@@ -157,9 +157,7 @@ def main():
     fig.suptitle(f"strong: 3D dam break; weak: 3D column 0.2 m per rank; one thread per rank "
                  f"(dotted: {cores} cores)", fontsize=9)
     fig.tight_layout()
-    png = os.path.join(a.out, "scaling.png")
-    fig.savefig(png, dpi=110)
-    print(f"wrote {png}")
+    plots.save(fig, os.path.join(a.out, "scaling.png"))
 
 
 if __name__ == "__main__":

@@ -5,21 +5,12 @@ area ratios A/A0 (seed Figs. 6, 8, 10, 12).
 usage: python3 scripts/post/plot_bubble.py RUN_DIR [RUN_DIR ...] [--gas bubble] [--png OUT.png]
 """
 import argparse
-import csv
 import math
+import sys
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-
-
-def load(run):
-    with open(Path(run) / "stats.csv") as f:
-        rows = list(csv.DictReader(f))
-    cols = {k: [float(r[k]) for r in rows] for k in rows[0]}
-    return cols
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, plots  # noqa: E402
 
 
 def main():
@@ -28,13 +19,14 @@ def main():
     ap.add_argument("--gas", default="bubble")
     ap.add_argument("--png", default="")
     a = ap.parse_args()
+    plt = plots.pyplot()
     fig, ax = plt.subplots(1, 4, figsize=(15, 3.6))
     for run in a.runs:
-        s = load(run)
+        s = io.stats(run)
         t = s["time"]
         g = a.gas
         lab = Path(run).name
-        zc = [k for k in s if k.startswith(f"{g}_centroid_")][-1]
+        zc = io.centroid_key(s, g)
         ax[0].plot(t, s[f"{g}_top"], label=f"{lab}: top")
         ax[0].plot(t, s[zc], "--", label=f"{lab}: centroid")
         for k in s:
@@ -57,9 +49,7 @@ def main():
         x.grid(alpha=0.3)
         x.legend(fontsize=6)
     fig.tight_layout()
-    out = a.png or str(Path(a.runs[0]) / "bubble.png")
-    fig.savefig(out, dpi=110)
-    print("wrote", out)
+    plots.save(fig, a.png or str(Path(a.runs[0]) / "bubble.png"))
 
 
 if __name__ == "__main__":

@@ -4,13 +4,11 @@ usage: scripts/.venv/bin/python scripts/post/plot_stats.py OUT_DIR --png FILE
            [--columns max_speed,kinetic_energy,cg_iterations]
 """
 import argparse
+import sys
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, plots  # noqa: E402
 
 
 def main():
@@ -20,12 +18,13 @@ def main():
     ap.add_argument("--columns", default="max_speed,kinetic_energy,cg_iterations")
     args = ap.parse_args()
 
-    stats = np.genfromtxt(args.out_dir / "stats.csv", delimiter=",", names=True)
+    stats = io.stats(args.out_dir)
     columns = [c.strip() for c in args.columns.split(",") if c.strip()]
-    unknown = [c for c in columns if c not in stats.dtype.names]
+    unknown = [c for c in columns if c not in stats]
     if unknown:
-        ap.error(f"unknown column(s) {', '.join(unknown)}; stats.csv has {', '.join(stats.dtype.names)}")
+        ap.error(f"unknown column(s) {', '.join(unknown)}; stats.csv has {', '.join(stats)}")
 
+    plt = plots.pyplot()
     fig, axes = plt.subplots(len(columns), 1, sharex=True, squeeze=False,
                              figsize=(7, 1.0 + 2.0 * len(columns)))
     for ax, col in zip(axes[:, 0], columns):
@@ -35,9 +34,7 @@ def main():
     axes[-1, 0].set_xlabel("time [s]")
     axes[0, 0].set_title(str(args.out_dir))
     fig.tight_layout()
-    args.png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.png, dpi=150)
-    print(f"wrote {args.png}")
+    plots.save(fig, args.png, dpi=150)
 
 
 if __name__ == "__main__":

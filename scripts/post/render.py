@@ -9,16 +9,13 @@ usage: python3 scripts/post/render.py RUN_DIR [--times 0.1,0.2] [--png OUT.png] 
             other); default x
 """
 import argparse
-import glob
-import tomllib
+import sys
 from pathlib import Path
 
-import h5py
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, plots  # noqa: E402
 
 
 def main():
@@ -29,14 +26,10 @@ def main():
     ap.add_argument("--axis", default="x")
     a = ap.parse_args()
     run = Path(a.run)
-    case = tomllib.loads((run / "case.toml").read_text())
-    dp = case["particles"]["spacing"]
+    case = io.case(run)
+    dp = io.spacing(case)
     fluids = case["fluid"]
-    files = sorted(glob.glob(str(run / "snapshots" / "snap_*.h5")))
-    times = []
-    for f in files:
-        with h5py.File(f) as h:
-            times.append(float(h.attrs["time"]))
+    times, files = zip(*io.snapshot_times(run))
     if a.times:
         want = [float(t) for t in a.times.split(",")]
     else:
@@ -51,12 +44,11 @@ def main():
             colours.append(liquid_shades[li % len(liquid_shades)])
             li += 1
         names.append(f["name"])
+    plt = plots.pyplot()
     fig, axes = plt.subplots(1, len(picks), figsize=(3.2 * len(picks), 4.2), squeeze=False)
     for ax, k in zip(axes[0], picks):
-        with h5py.File(files[k]) as h:
-            x = h["position"][:]
-            fl = h["fluid"][:]
-            kind = h["kind"][:]
+        snap = io.Snapshot(files[k], ("position", "fluid"))
+        x, fl = snap.position, snap.fluid
         d = x.shape[1]
         h_axis = 0 if a.axis == "x" else 1
         if d == 3:
@@ -84,9 +76,7 @@ def main():
     fig.legend(handles, names, loc="lower center", ncol=len(names), fontsize=8, frameon=False)
     fig.suptitle(f"{case['name']}: vertical slice, d_p = {dp * 1e3:g} mm", fontsize=10)
     fig.tight_layout(rect=(0, 0.06, 1, 0.95))
-    out = a.png or str(run / "slices.png")
-    fig.savefig(out, dpi=110)
-    print("wrote", out)
+    plots.save(fig, a.png or str(run / "slices.png"))
 
 
 if __name__ == "__main__":

@@ -13,12 +13,13 @@ walls, the floor and the surface by 5 d_p) by the same distance bands, over the 
 the column. docs/validation.md ("Hydrostatic tank") quotes it.
 """
 import argparse
-import glob
-import os
-import tomllib
+import sys
+from pathlib import Path
 
-import h5py
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io  # noqa: E402
 
 BANDS = [(0.0, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, np.inf)]
 
@@ -54,25 +55,22 @@ def main():
     ap.add_argument("--layers", default="3-7", help="first-last layer, counted from the top")
     a = ap.parse_args()
     first, last = (int(v) for v in a.layers.split("-"))
-    case = tomllib.load(open(os.path.join(a.run, "case.toml"), "rb"))
-    dp = case["particles"]["spacing"]
-    re = case["particles"].get("support", 2.1) * dp
+    case = io.case(a.run)
+    dp = io.spacing(case)
+    re = io.support_radius(case)
     dim = case["dim"]
     up = dim - 1
-    layer = dp * (np.sqrt(2.0 / 3.0) if dim == 3 else np.sqrt(3.0) / 2.0)
+    layer = io.layer_height(case)
     rho = case["fluid"][0]["density"]
-    g = abs(case["physics"]["gravity"][up])
-    files = sorted(glob.glob(os.path.join(a.run, "snapshots", "snap_*.h5")))
-    with h5py.File(files[0], "r") as f0:
-        x0, k0 = f0["position"][:], f0["kind"][:]
+    g = io.gravity(case)
+    files = io.snapshot_paths(a.run)
+    f0 = io.Snapshot(files[0], ("position", "kind"))
+    x0, k0 = f0.position, f0.kind
     top = x0[k0 == 0, up].max()
     s = np.zeros((last + 1, len(BANDS)))
     c = np.zeros((last + 1, len(BANDS)), int)
-    for fn in files:
-        with h5py.File(fn, "r") as f:
-            if f.attrs["time"] < a.t0:
-                continue
-            x, kind, p = f["position"][:], f["kind"][:], f["pressure"][:]
+    for f in io.snapshots(a.run, ("position", "kind", "pressure"), t0=a.t0):
+        x, kind, p = f.position, f.kind, f.pressure
         m = kind == 0
         x, p = x[m], p[m]
         b = np.floor((top - x[:, up]) / layer + 0.5).astype(int)
@@ -96,9 +94,8 @@ def main():
                 cells.append(f"{'-':>18}")
         print(f"{layer_no:5d}  " + "  ".join(cells))
     for fn in (files[0], files[-1]):
-        with h5py.File(fn, "r") as f:
-            t = f.attrs["time"]
-            pos, kind = f["position"][:], f["kind"][:]
+        f = io.Snapshot(fn, ("position", "kind"))
+        t, pos, kind = f.time, f.position, f.kind
         rows = np.where(kind == 0)[0]
         x = pos[rows]
         n = number_density(pos, rows, re)

@@ -11,32 +11,29 @@ spin.
 
 usage: python3 scripts/validation/oscillation.py [--drift] RUN_DIR [RUN_DIR ...]
 """
-import glob
 import math
 import statistics
 import sys
-import tomllib
 from pathlib import Path
 
-import h5py
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, metrics  # noqa: E402
 
 
 def period_of(run):
-    case = tomllib.loads((run / "case.toml").read_text())
-    fl = {f["name"]: f for f in case["fluid"]}
-    names = [f["name"] for f in case["fluid"]]
-    w, air = fl["water"], fl["air"]
-    dp = case["particles"]["spacing"]
+    case = io.case(run)
+    water = io.fluid_index(case, "water")
+    w, air = case["fluid"][water], case["fluid"][io.fluid_index(case, "air")]
     t, a = [], []
-    for f in sorted(glob.glob(str(run / "snapshots" / "snap_*.h5"))):
-        with h5py.File(f) as h:
-            x = h["position"][:]
-            m = h["fluid"][:] == names.index("water")
-            t.append(float(h.attrs["time"]))
-            a.append((x[m, 0].max() - x[m, 0].min()) - (x[m, -1].max() - x[m, -1].min()))
-            n = m.sum()
-    R = math.sqrt(n * dp * dp * math.sqrt(3) / 2 / math.pi)
+    for h in io.snapshots(run, ("position", "fluid")):
+        x = h.position
+        m = h.fluid == water
+        t.append(h.time)
+        a.append((x[m, 0].max() - x[m, 0].min()) - (x[m, -1].max() - x[m, -1].min()))
+        n = m.sum()
+    R = metrics.equivalent_radius(n, io.particle_volume(case), 2)
     omega = math.sqrt(6 * w["surface_tension"] / (R ** 3 * (w["density"] + air["density"])))
     ref = 2 * math.pi / omega
     a = np.array(a)
@@ -64,22 +61,21 @@ def period_of(run):
 
 
 def drift(run):
-    names = [f["name"] for f in tomllib.loads((run / "case.toml").read_text())["fluid"]]
+    water = io.fluid_index(io.case(run), "water")
     rows, last = [], -1.0
-    for f in sorted(glob.glob(str(run / "snapshots" / "snap_*.h5"))):
-        with h5py.File(f) as h:
-            t = float(h.attrs["time"])
-            if t < last + 0.05 - 1e-9:
-                continue
-            last = t
-            m = h["fluid"][:] == names.index("water")
-            d = h["position"][:][m]
-            d = d - d.mean(axis=0)
-            v = h["velocity"][:][m]
-            u = v.mean(axis=0)
-            spin = np.mean(d[:, 0] * v[:, -1] - d[:, -1] * v[:, 0]) / np.mean((d ** 2).sum(axis=1))
-            rows.append(f"t {t:.2f}: mean velocity ({u[0] * 1e3:+.2f}, {u[-1] * 1e3:+.2f}) mm/s, "
-                        f"angular velocity {spin:+.3f} rad/s")
+    for t, f in io.snapshot_times(run):
+        if t < last + 0.05 - 1e-9:
+            continue
+        last = t
+        h = io.Snapshot(f, ("position", "velocity", "fluid"))
+        m = h.fluid == water
+        d = h.position[m]
+        d = d - d.mean(axis=0)
+        v = h.velocity[m]
+        u = v.mean(axis=0)
+        spin = np.mean(d[:, 0] * v[:, -1] - d[:, -1] * v[:, 0]) / np.mean((d ** 2).sum(axis=1))
+        rows.append(f"t {t:.2f}: mean velocity ({u[0] * 1e3:+.2f}, {u[-1] * 1e3:+.2f}) mm/s, "
+                    f"angular velocity {spin:+.3f} rad/s")
     print(f"{run}: drift of the water\n  " + "\n  ".join(rows))
 
 

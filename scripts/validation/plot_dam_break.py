@@ -6,28 +6,22 @@ Z = (fluid_max_x + d_p/2) / L and T = t sqrt(2g/L), L = 0.146 m. Also prints the
 error (Z_sim - Z_data) / Z_data at each tabulated T <= 3 (nearest stats row).
 """
 import argparse
-import tomllib
+import sys
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, metrics, plots  # noqa: E402
 
-L, G = 0.146, 9.81
-DATA_T = np.array([0, 0.381, 0.769, 1.153, 1.537, 1.935, 2.323, 2.719, 3.096])
-DATA_Z = np.array([1.0, 1.111, 1.252, 1.505, 1.892, 2.241, 2.615, 3.003, 3.624])
+DATA_T, DATA_Z = np.array(metrics.DAM_T), np.array(metrics.DAM_Z)
 
 
 def load(out_dir):
     """Label, T and Z of one run directory."""
-    case = tomllib.loads((out_dir / "case.toml").read_text())
-    dp = case["particles"]["spacing"]
-    stats = np.genfromtxt(out_dir / "stats.csv", delimiter=",", names=True)
-    t = np.atleast_1d(stats["time"]) * np.sqrt(2 * G / L)
-    z = (np.atleast_1d(stats["fluid_max_x"]) + dp / 2) / L
-    return f"{case['name']}, d_p = {dp:g}", t, z
+    case = io.case(out_dir)
+    t, z = metrics.dam_front(out_dir)
+    return f"{case['name']}, d_p = {io.spacing(case):g}", np.array(t), np.array(z)
 
 
 def main():
@@ -37,6 +31,7 @@ def main():
     args = ap.parse_args()
 
     runs = [load(d) for d in args.out_dirs]
+    plt = plots.pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.5))
     for label, t, z in runs:
         keep = t <= 3.5
@@ -48,9 +43,7 @@ def main():
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    args.png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.png, dpi=150)
-    print(f"wrote {args.png}")
+    plots.save(fig, args.png, dpi=150)
 
     table = DATA_T <= 3
     print("relative error (Z_sim - Z_data) / Z_data at the nearest stats row")

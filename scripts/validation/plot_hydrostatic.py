@@ -11,16 +11,15 @@ two initial rows, the share of each at p = 0 (Dirichlet), and the fastest fluid 
 depth below H and distance to the nearest side of the initial fluid box, with the rms speed.
 """
 import argparse
-import glob
-import os
-import tomllib
+import sys
+from pathlib import Path
 
-import h5py
-import matplotlib
 import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, plots  # noqa: E402
+
+plt = plots.pyplot()
 
 ap = argparse.ArgumentParser()
 ap.add_argument("dirs", nargs="+")
@@ -32,34 +31,29 @@ a = ap.parse_args()
 
 fig, ax = plt.subplots(figsize=(6, 6))
 for d in a.dirs:
-    case = tomllib.load(open(os.path.join(d, "case.toml"), "rb"))
-    dp = case["particles"]["spacing"]
+    case = io.case(d)
+    dp = io.spacing(case)
     dim = case["dim"]
-    layer = dp * (np.sqrt(3) / 2 if dim == 2 else np.sqrt(2 / 3))
+    layer = io.layer_height(case)
     rho = case["fluid"][0]["density"]
-    g = abs(case["physics"]["gravity"][-1])
-    files = sorted(glob.glob(os.path.join(d, "snapshots", "snap_*.h5")))
-    with h5py.File(files[0]) as f:
-        k = f["kind"][:]
-        z0 = f["position"][:][k == 0, dim - 1]
-        ids0 = f["id"][:][k == 0]
-        h = z0.max()
-        box_lo = f["position"][:][k == 0].min(axis=0)
-        box_hi = f["position"][:][k == 0].max(axis=0)
+    g = io.gravity(case)
+    files = io.snapshot_paths(d)
+    f = io.Snapshot(files[0], ("position", "kind", "id"))
+    fluid0 = f.kind == io.FLUID
+    z0 = f.position[fluid0, dim - 1]
+    ids0 = f.id[fluid0]
+    h = z0.max()
+    box_lo = f.position[fluid0].min(axis=0)
+    box_hi = f.position[fluid0].max(axis=0)
     # Initial row of each fluid particle, counted from the top.
     row0 = np.floor((h - z0) / layer + 0.5).astype(int)
     row_of = dict(zip(ids0.tolist(), row0.tolist()))
     nrow = a.rows + 1
     rz, rp, rc = np.zeros(nrow), np.zeros(nrow), np.zeros(nrow)
     sums, cnts = {}, {}
-    for fn in files:
-        with h5py.File(fn) as f:
-            if f.attrs["time"] < a.t0:
-                continue
-            k = f["kind"][:]
-            z = f["position"][:][k == 0, dim - 1]
-            p = f["pressure"][:][k == 0]
-            ids = f["id"][:][k == 0]
+    for f in io.snapshots(d, ("position", "pressure", "kind", "id"), t0=a.t0):
+        m = f.kind == io.FLUID
+        z, p, ids = f.position[m, dim - 1], f.pressure[m], f.id[m]
         r = np.array([row_of.get(i, nrow) for i in ids.tolist()])
         m = r < nrow
         np.add.at(rz, r[m], z[m])
@@ -83,13 +77,9 @@ for d in a.dirs:
     if a.history > 0:
         print(f"{case['name']}: history (rows from the top; depths and distances in d_p)")
         for fn in files[:: a.history]:
-            with h5py.File(fn) as f:
-                t = f.attrs["time"]
-                k = f["kind"][:]
-                x = f["position"][:][k == 0]
-                v = f["velocity"][:][k == 0]
-                p = f["pressure"][:][k == 0]
-                ids = f["id"][:][k == 0]
+            f = io.Snapshot(fn)
+            m = f.kind == io.FLUID
+            t, x, v, p, ids = f.time, f.position[m], f.velocity[m], f.pressure[m], f.id[m]
             r = np.array([row_of.get(i, -1) for i in ids.tolist()])
             cells = []
             for i in (0, 1):
@@ -117,5 +107,4 @@ ax.set_ylabel("z - H [m]")
 ax.set_title("hydrostatic pressure (line: rho g (H - z))")
 ax.legend()
 fig.tight_layout()
-fig.savefig(a.png, dpi=110)
-print(f"wrote {a.png}")
+plots.save(fig, a.png)

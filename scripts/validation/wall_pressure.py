@@ -12,12 +12,13 @@ first snapshot, their neighbour count against N0 (the count of an interior parti
 docs/validation.md ("The number-density term and the time step", "Hydrostatic tank") quotes it.
 """
 import argparse
-import glob
-import os
-import tomllib
+import sys
+from pathlib import Path
 
-import h5py
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io  # noqa: E402
 
 
 def main():
@@ -26,16 +27,15 @@ def main():
     ap.add_argument("--t0", type=float, default=1.0)
     ap.add_argument("--layers", type=int, default=2)
     a = ap.parse_args()
-    case = tomllib.load(open(os.path.join(a.run, "case.toml"), "rb"))
-    dp = case["particles"]["spacing"]
-    re = case["particles"].get("support", 2.1) * dp
+    case = io.case(a.run)
+    dp = io.spacing(case)
+    re = io.support_radius(case)
     dim = case["dim"]
     lo = np.array(case["domain"]["lo"], float)
     hi = np.array(case["domain"]["hi"], float)
-    layer = dp * (np.sqrt(2.0 / 3.0) if dim == 3 else np.sqrt(3.0) / 2.0)
-    files = sorted(glob.glob(os.path.join(a.run, "snapshots", "snap_*.h5")))
-    with h5py.File(files[0], "r") as f0:
-        x0, k0, id0 = f0["position"][:], f0["kind"][:], f0["id"][:]
+    layer = io.layer_height(case)
+    f0 = io.first_snapshot(a.run, ("position", "kind", "id"))
+    x0, k0, id0 = f0.position, f0.kind, f0.id
     up = dim - 1
     top = x0[k0 == 0, up].max()
     walls = np.where((k0 == 1) & (x0[:, up] > top - (a.layers + 0.5) * layer))[0]
@@ -62,11 +62,8 @@ def main():
     psum = np.zeros(len(walls))
     pzero = np.zeros(len(walls))
     nsnap = 0
-    for fn in files:
-        with h5py.File(fn, "r") as f:
-            if f.attrs["time"] < a.t0:
-                continue
-            ids, p = f["id"][:], f["pressure"][:]
+    for f in io.snapshots(a.run, ("id", "pressure"), t0=a.t0):
+        ids, p = f.id, f.pressure
         for j, v in enumerate(ids):
             c = want.get(int(v))
             if c is not None:
