@@ -3,14 +3,13 @@ against time, one panel per group of runs; a run that was stopped ends with a cr
 
 usage: scripts/.venv/bin/python scripts/studies/stability_plot.py [OUT_DIR] --png FILE
 """
-import csv
 import sys
 from pathlib import Path
 
-import matplotlib
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, plots  # noqa: E402
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+plt = plots.pyplot()
 
 GROUPS = [
     ("density, viscosity, tension ratios", ["base", "rho1000", "rho20000", "visc1e4", "cap3"]),
@@ -27,17 +26,15 @@ def main():
     fig, axes = plt.subplots(1, len(GROUPS), figsize=(15, 4.2))
     for ax, (title, names) in zip(axes, GROUPS):
         for name in names:
-            f = out / name / "stats.csv"
-            if not f.exists():
+            if not (out / name / "stats.csv").exists():
                 continue
-            with open(f) as fh:
-                rows = list(csv.DictReader(fh))
-            if not rows:
+            s = io.stats(out / name)
+            if not s:
                 continue
-            t = [float(r["time"]) for r in rows]
-            v = [max(float(r["max_speed"]), 1e-4) for r in rows]
+            t = s["time"]
+            v = [max(x, 1e-4) for x in s["max_speed"]]
             (line,) = ax.plot(t, v, lw=1, label=name)
-            if not (out / name / "summary.toml").exists():
+            if io.summary(out / name) is None:
                 ax.plot(t[-1], v[-1], "x", color=line.get_color(), ms=8)
         ax.set_yscale("log")
         ax.set_xlabel("t [s]")
@@ -46,8 +43,7 @@ def main():
         ax.legend(fontsize=7)
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(png, dpi=100)
-    print(f"wrote {png}")
+    plots.save(fig, png, dpi=100)
 
 
 if __name__ == "__main__":

@@ -9,14 +9,13 @@ usage: scripts/.venv/bin/python scripts/studies/step_growth.py [--every N] [--fl
 
 With --all, the three fastest particles of every snapshot, not only of the last.
 """
-import csv
-import glob
 import sys
-import tomllib
 from pathlib import Path
 
-import h5py
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io  # noqa: E402
 
 args = sys.argv[1:]
 opts = {"--every": "100", "--fluid": "oil", "--band": "0.005"}
@@ -32,9 +31,9 @@ while args:
         runs.append(Path(a))
 every, fluid, band = int(opts["--every"]), opts["--fluid"], float(opts["--band"])
 for run in runs:
-    case = tomllib.loads((run / "case.toml").read_text())
-    names = [f["name"] for f in case["fluid"]]
-    rows = list(csv.DictReader(open(run / "stats.csv")))
+    case = io.case(run)
+    names = io.fluid_names(case)
+    rows = io.stats_rows(run)
     pick = [r for r in rows if int(r["step"]) % every == 0]
     dt = float(rows[-1]["dt"])
     speeds = [float(r["max_speed"]) for r in pick]
@@ -42,18 +41,17 @@ for run in runs:
           + " ".join(f"{int(r['step'])}:{s:.4f}" for r, s in zip(pick, speeds)))
     growth = [b / a for a, b in zip(speeds[1:], speeds[2:]) if a > 0]
     print(f"  growth per {every} steps (from step {every}): " + " ".join(f"x{g:.2f}" for g in growth))
-    snaps = sorted(glob.glob(str(run / "snapshots" / "snap_*.h5")))
+    snaps = io.snapshot_paths(run)
     if every_snapshot:
         for f in snaps[1:]:
-            with h5py.File(f) as h:
-                x, u, fl, t = h["position"][:], h["velocity"][:], h["fluid"][:], float(h.attrs["time"])
+            h = io.Snapshot(f, ("position", "velocity", "fluid"))
+            x, u, fl, t = h.position, h.velocity, h.fluid, h.time
             s = np.linalg.norm(u, axis=1)
             print(f"  t = {t:.4f} s: " + "; ".join(
                 f"{names[fl[i]] if fl[i] >= 0 else 'wall'} {s[i]:.2f} m/s at ("
                 + ", ".join(f"{v * 1e3:.1f}" for v in x[i]) + ") mm" for i in np.argsort(-s)[:3]))
-    with h5py.File(snaps[-1]) as h:
-        x, u, p = h["position"][:], h["velocity"][:], h["pressure"][:]
-        fl, t = h["fluid"][:], float(h.attrs["time"])
+    h = io.Snapshot(snaps[-1], ("position", "velocity", "pressure", "fluid"))
+    x, u, p, fl, t = h.position, h.velocity, h.pressure, h.fluid, h.time
     lo, hi = np.array(case["domain"]["lo"]), np.array(case["domain"]["hi"])
     s = np.linalg.norm(u, axis=1)
     print(f"  at t = {t:.4f} s the fastest particles:")

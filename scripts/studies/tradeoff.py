@@ -10,39 +10,24 @@ both wall time and error.
 
 usage: scripts/.venv/bin/python scripts/studies/tradeoff.py OUT_DIR --reference REF_RUN [--png FILE]
 """
-import csv
-import math
 import sys
-import tomllib
 from pathlib import Path
 
-V_MAX, YC3 = 0.2417, 1.0813
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, metrics  # noqa: E402
+from mpsflow_post.metrics import at  # noqa: E402
+
+V_MAX, YC3 = metrics.HYSING_V_MAX, metrics.HYSING_YC3
 T_SEED = 0.15
 
 
-def rows(run):
-    with open(run / "stats.csv") as f:
-        return list(csv.DictReader(f))
-
-
-def at(rs, key, t):
-    """Value of a stats column at the row nearest time t."""
-    r = min(rs, key=lambda r: abs(float(r["time"]) - t))
-    return float(r[key])
-
-
-def summary(run):
-    p = run / "summary.toml"
-    return tomllib.loads(p.read_text()) if p.exists() else None
-
-
 def seed_metrics(run):
-    rs = rows(run)
+    rs = io.stats(run)
     return {
         "rise": at(rs, "bubble_centroid_z", T_SEED) - at(rs, "bubble_centroid_z", 0.0),
         "area": at(rs, "area_ratio_water_oil", T_SEED),
         "lift": at(rs, "max_height_water", T_SEED) - at(rs, "max_height_water", 0.0),
-        "t_end": float(rs[-1]["time"]),
+        "t_end": rs["time"][-1],
     }
 
 
@@ -54,21 +39,21 @@ def main():
     for run in sorted(out.iterdir()):
         if not run.is_dir() or not (run / "stats.csv").exists():
             continue
-        s = summary(run)
+        s = io.summary(run)
         parts = run.name.split("_", 2)
         r = {"run": run.name, "case": parts[0], "level": parts[1], "variant": parts[2]}
         r["wall"] = s["wall_seconds"] if s else float("nan")
         r["cg"] = s["cg_mean_iterations"] if s else float("nan")
         r["ok"] = s is not None
-        if not rows(run):
+        if not io.stats(run):
             r["ok"] = False
             r["err"] = float("nan")
             results.append(r)
             continue
         if r["case"] == "hysing":
-            rs = rows(run)
-            t = [float(x["time"]) for x in rs]
-            v = max(float(x["bubble_rise_velocity"]) for x in rs)
+            rs = io.stats(run)
+            t = rs["time"]
+            v = max(rs["bubble_rise_velocity"])
             r["ok"] = r["ok"] and t[-1] >= 3.0 - 1e-9
             y3 = at(rs, "bubble_centroid_y", 3.0)
             r["e1"] = 100 * (v / V_MAX - 1)
@@ -125,10 +110,8 @@ def main():
                 cells.append("yes" if r.get("pareto") else "")
             print("| " + " | ".join(cells) + " |")
     if png:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from mpsflow_post import plots
+        plt = plots.pyplot()
 
         fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
         titles = {
@@ -164,8 +147,8 @@ def main():
             ax.legend(fontsize=7)
             ax.grid(True, which="both", alpha=0.3)
         fig.tight_layout()
-        fig.savefig(png, dpi=110)
-        print(f"\nwrote {png}")
+        print()
+        plots.save(fig, png)
 
 
 if __name__ == "__main__":

@@ -14,13 +14,13 @@ number density at the first snapshot (the lattice's interior value). docs/method
 ("Time-step limits") quotes it.
 """
 import argparse
-import csv
-import glob
-import os
-import tomllib
+import sys
+from pathlib import Path
 
-import h5py
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io  # noqa: E402
 
 
 def main():
@@ -28,28 +28,23 @@ def main():
     ap.add_argument("run")
     ap.add_argument("--every", type=int, default=6)
     a = ap.parse_args()
-    with open(os.path.join(a.run, "case.toml"), "rb") as f:
-        case = tomllib.load(f)
-    dp = case["particles"]["spacing"]
-    re = case["particles"].get("support", 2.1) * dp
+    case = io.case(a.run)
+    dp = io.spacing(case)
+    re = io.support_radius(case)
     fluids = case["fluid"]
     rho = np.array([f["density"] for f in fluids])
     mu = rho * np.array([f["viscosity"] for f in fluids])
     mean = case.get("physics", {}).get("viscosity_mean", "harmonic")
-    with open(os.path.join(a.run, "stats.csv")) as f:
-        rows = list(csv.DictReader(f))
-    st = np.array([float(r["time"]) for r in rows])
-    sdt = np.array([float(r["dt"]) for r in rows])
-    files = sorted(glob.glob(os.path.join(a.run, "snapshots", "snap_*.h5")))
+    s = io.stats_array(a.run)
+    st, sdt = s["time"], s["dt"]
+    files = io.snapshot_paths(a.run)
     n0 = None
     print(f"{a.run}: viscosity mean {mean}, d_p = {dp:g} m")
     for k, fn in enumerate(files):
         if k % a.every and k != len(files) - 1 and n0 is not None:
             continue
-        with h5py.File(fn) as f:
-            x = f["position"][:]
-            fl = f["fluid"][:]
-            t = f.attrs["time"]
+        f = io.Snapshot(fn, ("position", "fluid"))
+        x, fl, t = f.position, f.fluid, f.time
         dim = x.shape[1]
         cell = np.floor(x / re).astype(np.int64)
         key = np.zeros(len(x), dtype=np.int64)

@@ -17,15 +17,14 @@
 
 usage: python3 scripts/validation/hysing.py RUN_DIR [RUN_DIR ...]
 """
-import bisect
-import csv
-import glob
 import math
 import sys
-import tomllib
 from pathlib import Path
 
-V_MAX, T_VMAX, YC3, C_MIN, T_CMIN = 0.2417, 0.921, 1.0813, 0.9013, 1.900
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, metrics  # noqa: E402
+
+V_MAX, YC3, C_MIN = metrics.HYSING_V_MAX, metrics.HYSING_YC3, metrics.HYSING_C_MIN
 WINDOW = 0.1
 # Shortest wavelength (in d_p) of the outline's Fourier modes kept by the filtered circularity.
 CUTOFF = 4.0
@@ -36,14 +35,12 @@ def outline(path, bubble, dp):
     its smoothed colour), the line None without h5py/contourpy or without a contour."""
     try:
         import contourpy
-        import h5py
+        import h5py  # noqa: F401 (io.Snapshot reads with it)
         import numpy as np
     except ImportError:
         return None, None
-    with h5py.File(path) as h:
-        t = float(h.attrs["time"])
-        x = h["position"][:]
-        fl = h["fluid"][:]
+    h = io.Snapshot(path, ("position", "fluid"))
+    t, x, fl = h.time, h.position, h.fluid
     fluid = fl >= 0
     x, inb = x[fluid], fl[fluid] == bubble
     b = x[inb]
@@ -112,19 +109,16 @@ def filtered_circularity(line, dp, cutoff=CUTOFF):
 def main():
     for run in sys.argv[1:]:
         run = Path(run)
-        case = tomllib.loads((run / "case.toml").read_text())
-        dp = case["particles"]["spacing"]
-        bubble = [f["name"] for f in case["fluid"]].index("bubble")
-        with open(run / "stats.csv") as f:
-            rows = list(csv.DictReader(f))
-        t = [float(r["time"]) for r in rows]
-        v = [float(r["bubble_rise_velocity"]) for r in rows]
-        y = [float(r["bubble_centroid_y"]) for r in rows]
+        case = io.case(run)
+        dp = io.spacing(case)
+        bubble = io.fluid_index(case, "bubble")
+        s = io.stats(run)
+        t, v, y = s["time"], s["bubble_rise_velocity"], s["bubble_centroid_y"]
         k = max(range(len(v)), key=lambda i: v[i])
-        k3 = min(range(len(t)), key=lambda i: abs(t[i] - 3.0))
+        k3 = metrics.nearest(t, 3.0)
 
         def yc(tt):
-            return y[min(bisect.bisect_left(t, tt), len(t) - 1)]
+            return metrics.first_at_or_after(t, y, tt)
 
         vs, ts = 0.0, 0.0
         tt = WINDOW / 2
@@ -134,7 +128,7 @@ def main():
                 vs, ts = vv, tt
             tt += 0.01
         circ = []  # (t, raw, filtered) per snapshot
-        for snap in sorted(glob.glob(str(run / "snapshots" / "snap_*.h5"))):
+        for snap in io.snapshot_paths(run):
             tc, line = outline(snap, bubble, dp)
             if line is not None:
                 circ.append((tc, circularity(line[:, 0], line[:, 1]), filtered_circularity(line, dp)))

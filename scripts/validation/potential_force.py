@@ -23,19 +23,20 @@ Usage: scripts/.venv/bin/python scripts/validation/potential_force.py OUT [--t0 
        [--liquid INDEX] [--flat] [--profile]
 """
 import argparse
-import glob
 import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 
-import h5py
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, metrics  # noqa: E402
 
 
 def model_constants(out):
-    exe = os.path.join(os.path.dirname(__file__), "..", "target", "release", "mpsflow")
-    text = subprocess.run([exe, "check", os.path.join(out, "case.toml")], capture_output=True,
+    text = subprocess.run([io.binary(), "check", os.path.join(out, "case.toml")], capture_output=True,
                           text=True, check=True).stdout
     m = re.search(r"band below n = ([0-9.eE+-]+) \(outer layer ([0-9.eE+-]+)\).*C = sigma / S = "
                   r"([0-9.eE+-]+) sigma", text)
@@ -45,19 +46,13 @@ def model_constants(out):
 
 
 def case_values(out):
-    text = open(os.path.join(out, "case.toml")).read()
-    dom = text[text.index("[domain]"):]
-    lo = [float(v) for v in re.search(r"^lo = \[([^]]*)\]", dom, re.M).group(1).split(",")]
-    hi = [float(v) for v in re.search(r"^hi = \[([^]]*)\]", dom, re.M).group(1).split(",")]
-    dp = float(re.search(r"^spacing = ([0-9.eE+-]+)", text, re.M).group(1))
-    support = float(re.search(r"^support = ([0-9.eE+-]+)", text, re.M).group(1))
-    sig = [float(x) for x in re.findall(r"^surface_tension = ([0-9.eE+-]+)", text, re.M)]
-    lattice = re.search(r'^lattice = "(\w+)"', text, re.M).group(1)
-    per = re.search(r"^periodic = \[([^]]*)\]", dom, re.M)
-    periodic = [v.strip() == "true" for v in per.group(1).split(",")] if per else [False] * len(lo)
-    # Volume per particle over d_p^d of each lattice.
-    fill = {"square": 1.0, "hex": np.sqrt(3) / 2, "cubic": 1.0, "hcp": 1 / np.sqrt(2)}[lattice]
-    return dp, support * dp, sig, np.array(hi) - np.array(lo), np.array(periodic), fill
+    case = io.case(out)
+    dom = case["domain"]
+    size = np.array(dom["hi"]) - np.array(dom["lo"])
+    periodic = np.array(dom.get("periodic") or [False] * len(size), dtype=bool)
+    sig = [f.get("surface_tension", 0.0) for f in case["fluid"]]
+    fill = io.LATTICE_FILL[io.lattice(case)]
+    return io.spacing(case), io.support_radius(case), sig, size, periodic, fill
 
 
 def main():
@@ -85,15 +80,8 @@ def main():
     rows = []
     nbin = 40
     psum, pcnt = np.zeros(nbin), np.zeros(nbin)
-    for f in sorted(glob.glob(os.path.join(out, "snapshots", "snap_*.h5"))):
-        h = h5py.File(f, "r")
-        t = float(h.attrs["time"])
-        if t < t0 - 1e-9 or t > args.t1 + 1e-9:
-            continue
-        x = h["position"][:]
-        kind = h["kind"][:]
-        fl = h["fluid"][:]
-        p = h["pressure"][:]
+    for h in io.snapshots(out, ("position", "kind", "fluid", "pressure"), t0, args.t1, eps=1e-9):
+        t, x, kind, fl, p = h.time, h.position, h.kind, h.fluid, h.pressure
         d = x.shape[1]
         liq = np.where((kind == 0) & (fl == liquid))[0]
         xl = x[liq]
@@ -106,7 +94,7 @@ def main():
         else:
             c = xl.mean(axis=0)
             near = np.linalg.norm(x - c, axis=1) < np.linalg.norm(xl - c, axis=1).max() + 2 * re_
-            R = (len(liq) * vol / np.pi) ** 0.5 if d == 2 else (3 * len(liq) * vol / (4 * np.pi)) ** (1 / 3)
+            R = metrics.equivalent_radius(len(liq), vol, d)
         # Own-phase neighbours: the liquid, walls and dummies (no wall is near the interface).
         own = np.where(((kind != 0) | (fl == liquid)) & near)[0]
         # Band weights.

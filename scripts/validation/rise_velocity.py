@@ -20,11 +20,12 @@ the top of the liquid the bubble starts in (the water/oil interface in bubble_wa
 
 usage: python3 scripts/validation/rise_velocity.py RUN_DIR [RUN_DIR ...]
 """
-import csv
 import math
 import sys
-import tomllib
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io  # noqa: E402
 
 
 def inside(region, x):
@@ -47,8 +48,8 @@ def main(runs):
           "U_inf [m/s] | wall-corrected U [m/s] | simulated / corrected |")
     print("|---|---|---|---|---|---|---|---|---|")
     for run in map(Path, runs):
-        case = tomllib.loads((run / "case.toml").read_text())
-        g = abs(case["physics"]["gravity"][-1])
+        case = io.case(run)
+        g = io.gravity(case)
         fluids = {f["name"]: f for f in case["fluid"]}
         regions = case["region"]
         sphere = next(r for r in regions if r.get("shape") == "sphere")
@@ -70,11 +71,8 @@ def main(runs):
                  for dd in (width, 2 * width / math.sqrt(math.pi))]
         u_lo, u_hi = (u_inf * min(walls), u_inf * max(walls))
 
-        with open(run / "stats.csv") as f:
-            rows = list(csv.DictReader(f))
-        zkey = [k for k in rows[0] if k.startswith("bubble_centroid_")][-1]
-        t = [float(r["time"]) for r in rows]
-        zc = [float(r[zkey]) for r in rows]
+        s = io.stats(run)
+        t, zc = s["time"], s[io.centroid_key(s)]
         z0, z1 = zc[0] + 0.5 * d_e, surface - d_e
         t0, t1 = crossing(t, zc, z0), crossing(t, zc, z1)
         eo = rho * g * d_e**2 / sigma

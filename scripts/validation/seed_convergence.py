@@ -6,10 +6,11 @@ A quantity that none of the runs has (no water in the oil cases) is left out.
 
 usage: python3 scripts/validation/seed_convergence.py RUN [RUN ...] [--times 0.05,0.1,0.15]
 """
-import csv
 import sys
-import tomllib
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, metrics  # noqa: E402
 
 args = [a for a in sys.argv[1:]]
 times = [0.05, 0.1, 0.15]
@@ -25,22 +26,18 @@ cols = [("area_ratio_water_oil", "A/A0", 1.0, "{:.3f}"),
         ("bubble_width/bubble_height", "D_x / D_z", 1.0, "{:.2f}")]
 runs = []
 for a in args:
-    run = Path(a)
-    dp = tomllib.loads((run / "case.toml").read_text())["particles"]["spacing"]
-    with open(run / "stats.csv") as f:
-        rows = list(csv.DictReader(f))
-    runs.append((dp, rows))
+    runs.append((io.spacing(io.case(a)), io.stats(a)))
 print("| t [s] | quantity | " + " | ".join(f"d_p = {dp * 1e3:g} mm" for dp, _ in runs) + " |")
 print("|---|---|" + "---|" * len(runs))
 for t in times:
     for key, name, scale, fmt in cols:
         cells = []
-        for _, rows in runs:
-            r = min(rows, key=lambda r: abs(float(r["time"]) - t))
+        for _, s in runs:
+            i = metrics.nearest(s["time"], t)
             keys = key.split("/")
-            ok = abs(float(r["time"]) - t) < 1e-3 and all(k in r for k in keys)
+            ok = abs(s["time"][i] - t) < 1e-3 and all(k in s for k in keys)
             if ok:
-                v = float(r[keys[0]]) / (float(r[keys[1]]) if len(keys) > 1 else 1.0)
+                v = s[keys[0]][i] / (s[keys[1]][i] if len(keys) > 1 else 1.0)
             cells.append(fmt.format(v * scale) if ok else "-")
         if any(c != "-" for c in cells):
             print(f"| {t:g} | {name} | " + " | ".join(cells) + " |")

@@ -4,19 +4,18 @@ heights, and the interface-area ratios.
 
 usage: python3 scripts/validation/seed_metrics.py RUN_DIR [--surface Z]
 """
-import csv
-import math
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io, metrics  # noqa: E402
+
 run = Path(sys.argv[1])
 surface = float(sys.argv[sys.argv.index("--surface") + 1]) if "--surface" in sys.argv else None
-with open(run / "stats.csv") as f:
-    rows = list(csv.DictReader(f))
-col = lambda k: [float(r[k]) for r in rows]
-t = col("time")
-z = [k for k in rows[0] if k.startswith("bubble_centroid_")][-1]
-top, zc, w, h, v = col("bubble_top"), col(z), col("bubble_width"), col("bubble_height"), col("bubble_rise_velocity")
+s = io.stats(run)
+t = s["time"]
+top, zc, w, h, v = (s[k] for k in ("bubble_top", io.centroid_key(s), "bubble_width", "bubble_height",
+                                   "bubble_rise_velocity"))
 print(f"{run.name}: t = 0 .. {t[-1]:.3f} s, centroid {zc[0]:.4f} m at t = 0")
 if surface is not None:
     k = next((i for i in range(len(t)) if top[i] >= surface), None)
@@ -24,9 +23,9 @@ if surface is not None:
 for tt in (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6):
     if tt > t[-1] + 1e-9:
         break
-    k = min(range(len(t)), key=lambda i: abs(t[i] - tt))
-    extra = "".join(f", {c[11:]} {float(rows[k][c]):.3f}" for c in rows[0] if c.startswith("max_height_"))
-    areas = "".join(f", A/A0 {c[11:]} {float(rows[k][c]):.2f}" for c in rows[0]
+    k = metrics.nearest(t, tt)
+    extra = "".join(f", {c[11:]} {s[c][k]:.3f}" for c in s if c.startswith("max_height_"))
+    areas = "".join(f", A/A0 {c[11:]} {s[c][k]:.2f}" for c in s
                     if c.startswith("area_ratio_") and "bubble" not in c and "air" not in c)
     print(f"  t = {t[k]:.3f}: centroid {zc[k]:.4f}, top {top[k]:.4f}, D_x {w[k] * 1e3:.1f} mm, "
           f"D_z {h[k] * 1e3:.1f} mm, D_x/D_z {w[k] / h[k]:.2f}, rise {v[k]:.3f} m/s{extra}{areas}")

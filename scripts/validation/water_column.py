@@ -14,13 +14,14 @@ usage: scripts/.venv/bin/python scripts/validation/water_column.py RUN [--times 
        [--liquid water] [--radius 0.03] [--slab 2]
 """
 import argparse
-import glob
 import math
-import os
-import re
+import sys
+from pathlib import Path
 
-import h5py
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io  # noqa: E402
 
 
 def main():
@@ -31,18 +32,12 @@ def main():
     ap.add_argument("--radius", type=float, default=0.03, help="distance from the axis [m]")
     ap.add_argument("--slab", type=float, default=2.0, help="slab thickness [d_p]")
     args = ap.parse_args()
-    case = open(os.path.join(args.run, "case.toml")).read()
-    dp = float(re.search(r"^spacing = ([0-9.eE+-]+)", case, re.M).group(1))
-    lattice = re.search(r'^lattice = "(\w+)"', case, re.M).group(1)
-    names = re.findall(r'^\[\[fluid\]\]\s*\nname = "([^"]+)"', case, re.M)
-    if args.liquid not in names:
-        raise SystemExit(f"water_column.py: no fluid {args.liquid!r} in the case ({names})")
-    liquid = names.index(args.liquid)
-    vp = dp ** 3 / math.sqrt(2) if lattice == "hcp" else dp ** 3
-    snaps = sorted(glob.glob(os.path.join(args.run, "snapshots", "snap_*.h5")))
-    times = [(float(h5py.File(f, "r").attrs["time"]), f) for f in snaps]
-    first = h5py.File(times[0][1], "r")
-    x0, k0, f0 = first["position"][:], first["kind"][:], first["fluid"][:]
+    case = io.case(args.run)
+    dp = io.spacing(case)
+    liquid = io.fluid_index(case, args.liquid)
+    vp = io.particle_volume(case)
+    first = io.first_snapshot(args.run, ("position", "kind", "fluid"))
+    x0, k0, f0 = first.position, first.kind, first.fluid
     lower = x0[(k0 == 0) & (f0 == liquid)]
     axis = np.array([0.5 * (x0[:, 0].min() + x0[:, 0].max()), 0.5 * (x0[:, 1].min() + x0[:, 1].max())])
     interface = lower[:, 2].max()
@@ -50,9 +45,8 @@ def main():
     print(f"{args.run}: {args.liquid} column above its initial top z = {interface * 1e3:.1f} mm, "
           f"within {args.radius * 1e3:.0f} mm of the axis, slabs of {dz * 1e3:.1f} mm; d_eq [mm]")
     for tt in [float(s) for s in args.times.split(",")]:
-        t, f = min(times, key=lambda p: abs(p[0] - tt))
-        h = h5py.File(f, "r")
-        x, k, fl = h["position"][:], h["kind"][:], h["fluid"][:]
+        h = io.nearest_snapshot(args.run, tt, ("position", "kind", "fluid"))
+        t, x, k, fl = h.time, h.position, h.kind, h.fluid
         m = (k == 0) & (fl == liquid) & (x[:, 2] > interface + 2 * dp)
         m &= np.hypot(x[:, 0] - axis[0], x[:, 1] - axis[1]) < args.radius
         z = x[m, 2]
