@@ -17,7 +17,7 @@
 //! The exchange alone leaves a pair that has come too close but no longer approaches as it
 //! is: two free-surface particles (both p = 0, so no pressure force between them) creep
 //! together and stay overlapped until the number density's 1/r weight kicks them out of the
-//! fluid (docs/validation.md). The push is the position form of the dynamic stabilisation of
+//! fluid (docs/validation/README.md). The push is the position form of the dynamic stabilisation of
 //! Tsuruta, Khayyer & Gotoh (2013, Comput. Fluids 82:158), which separates such pairs by a
 //! velocity; as a velocity (to 0.8 d_p in one step) it threw particles out of the
 //! hydrostatic tank.

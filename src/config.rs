@@ -794,7 +794,7 @@ pub struct Face {
 
 impl Case {
     /// Whether the free-surface particles take the gradient correction
-    /// (`pressure.surface_correction`): as given, else in 2D only. Measured (docs/validation.md):
+    /// (`pressure.surface_correction`): as given, else in 2D only. Measured (docs/validation/README.md):
     /// in 2D it holds the top row of a tank at rest where it belongs; in 3D the corrected top
     /// layer of the tank slowly trades places with the second and the dam-break front runs
     /// further ahead.

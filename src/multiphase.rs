@@ -177,7 +177,7 @@ pub fn harmonic_density<const D: usize>(
 /// pressure that of the fluid level with it: with beta = 2 / (rho_j + rho_w) a wall then
 /// joins the hydrostatic pressure of both phases as a fluid particle in its place would,
 /// where a mean over its neighbours (`harmonic_density`) ties a wall below the gas/liquid
-/// interface to the gas's pressure (docs/validation.md, "Two layers at rest").
+/// interface to the gas's pressure (docs/validation/layers-at-rest.md).
 #[inline(always)]
 pub fn nearest_density<const D: usize>(
     i: usize,

@@ -2,13 +2,13 @@
 //! "balanced" | "accurate"` at the top of a case). A preset fills only the keys the case
 //! (with its --set overrides) leaves out, so any key given explicitly wins. The choice of
 //! each preset's settings, with its measured cost and error, is in docs/tradeoff.md
-//! (scripts/tradeoff).
+//! (scripts/studies/tradeoff).
 
 use crate::config::apply_set;
 use crate::error::CaseError;
 
 /// The presets: name and (dotted key, TOML value) pairs. Chosen from the runs of
-/// scripts/tradeoff (docs/tradeoff.md): a looser CG tolerance and f64 sums cut the wall time
+/// scripts/studies/tradeoff (docs/tradeoff.md): a looser CG tolerance and f64 sums cut the wall time
 /// by 18-44% each at errors within the run-to-run spread; a tighter tolerance buys
 /// nothing measurable by itself; particle shifting is the one scheme option that moves a
 /// rising bubble's error beyond the spread.

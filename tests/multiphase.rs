@@ -165,7 +165,7 @@ fn closed_gas_liquid_box_stays_at_rest_without_tension() {
     assert!(v < 0.05, "max speed {v}");
 }
 
-/// The air/oil contact line at the side walls of the water/oil case (docs/validation.md,
+/// The air/oil contact line at the side walls of the water/oil case (docs/validation/README.md,
 /// seed cases, "The time step is"). In zero gravity at dt = 5e-6 s nothing should move but
 /// the bubble under its tension (a few mm/s). Where a wall takes each fluid neighbour's own
 /// density in its pair coefficient (`walls.pair_density = "fluid"`) a mode at the contact
@@ -220,7 +220,7 @@ fn layers_max_speed(case: &str, name: &str, t0: f64, sets: &[&str]) -> f64 {
 /// under gravity, at the paper's dt = 1e-5 s. The pair coefficient 2 / (rho_i + rho_j) is
 /// exact for the hydrostatic pressure across a pair whose midpoint the interface crosses,
 /// so nothing moves (largest speed 1.4e-4 m/s over the first 0.01 s measured,
-/// `scripts/layers_at_rest`).
+/// `scripts/validation/layers_at_rest`).
 #[test]
 fn two_layers_with_periodic_sides_stay_at_rest_at_small_steps() {
     let v = layers_max_speed(
@@ -238,7 +238,7 @@ fn two_layers_with_periodic_sides_stay_at_rest_at_small_steps() {
     assert!(v < 1e-3, "max speed {v} m/s (limit 0.001)");
 }
 
-/// The same layers in a walled tank (docs/validation.md, "Two layers at rest"): where the
+/// The same layers in a walled tank (docs/validation/layers-at-rest.md): where the
 /// interface meets the side walls, a wall that takes its nearest fluid neighbour's density
 /// (`walls.pair_density = "nearest"`) carries the hydrostatic pressure of both phases, and
 /// the 2D tank stays at rest at either step (0.0025 and 0.0024 m/s measured; 0.038 and
@@ -261,7 +261,7 @@ fn nearest_wall_density_keeps_two_layers_at_rest_in_2d() {
 /// One pressure per wall particle and phase (`walls.pair_density = "per_phase"`): each
 /// phase sees a wall with its own density and pressure, and each wall row is exact for its
 /// phase's hydrostatic pressure, so the two layers stay at rest in 2D and 3D, at the case's
-/// step and at the paper's (docs/validation.md, "Two layers at rest").
+/// step and at the paper's (docs/validation/layers-at-rest.md).
 #[test]
 fn per_phase_walls_keep_two_layers_at_rest() {
     let pp = "walls.pair_density=\"per_phase\"";
@@ -284,7 +284,7 @@ fn per_phase_walls_keep_two_layers_at_rest() {
 
 /// Per-phase walls with periodic images: the 3D tank periodic along x (walls on the y and
 /// z faces), whose y walls' images carry their extra rows, stays at rest (0.0040 m/s over
-/// 0.3 s, against 0.156 with the default; docs/validation.md, "Two layers at rest").
+/// 0.3 s, against 0.156 with the default; docs/validation/layers-at-rest.md).
 #[test]
 fn per_phase_walls_keep_two_layers_at_rest_with_periodic_images() {
     let v = layers_max_speed(
@@ -327,10 +327,10 @@ fn per_phase_walls_refuse_more_density_classes_than_they_carry() {
 
 /// Known gap: in 3D no wall rule holds the two layers at rest over 0.3 s at the case's step
 /// (largest speed 0.58 m/s with the default `"fluid"`, 0.90 with `"harmonic"`, 0.047 with
-/// `"nearest"`, which blows up at dt = 1e-5 s, 0.022 with `"per_phase"`; docs/validation.md,
+/// `"nearest"`, which blows up at dt = 1e-5 s, 0.022 with `"per_phase"`; docs/validation/README.md,
 /// "Two layers at rest").
 #[test]
-#[ignore = "known gap: oil under air in a walled 3D tank moves at up to 0.58 m/s with the default wall rule (docs/validation.md)"]
+#[ignore = "known gap: oil under air in a walled 3D tank moves at up to 0.58 m/s with the default wall rule (docs/validation/README.md)"]
 fn layers_at_rest_3d_stay_at_rest() {
     let v = layers_max_speed("layers_at_rest_3d.toml", "mp_layers_3d", 0.0, &[]);
     assert!(v < 0.01, "max speed {v} m/s (limit 0.01)");
@@ -353,7 +353,7 @@ fn laplace_jump(out: &std::path::Path, t0: f64) -> (f64, f64) {
         let r = |i: usize| {
             ((s.position[i * d] - c[0]).powi(2) + (s.position[i * d + 1] - c[1]).powi(2)).sqrt()
         };
-        // The median as scripts/laplace.py (numpy) takes it: the mean of the two middle
+        // The median as scripts/validation/laplace.py (numpy) takes it: the mean of the two middle
         // values of an even count.
         let median = |mut v: Vec<f64>| {
             v.sort_by(|a, b| a.total_cmp(b));
@@ -379,7 +379,7 @@ fn laplace_jump(out: &std::path::Path, t0: f64) -> (f64, f64) {
 }
 
 /// The Laplace pressure sigma / R of a static 2D droplet (R = 10 d_p), CSF model with the
-/// corrected curvature, within 5% (the criterion; +4.9% in docs/validation.md).
+/// corrected curvature, within 5% (the criterion; +4.9% in docs/validation/README.md).
 #[test]
 fn laplace_2d_within_5_percent() {
     let out = out_dir("mp_laplace_2d_full");
@@ -398,7 +398,7 @@ fn laplace_2d_within_5_percent() {
 /// 2 pi / sqrt(6 sigma / (R^3 (rho_in + rho_out))), as the median of five runs that differ
 /// only in the CG tolerance (1e-8, the case's, and four tighter ones). One run's period is
 /// chaotic: the runs agree to t = 0.2 s and then part, and single periods spread from -11%
-/// to +15% over these tolerances and the two preconditioners (docs/validation.md,
+/// to +15% over these tolerances and the two preconditioners (docs/validation/README.md,
 /// "Oscillating droplet"), so a single run tests the chaos, not the period.
 #[test]
 fn oscillating_droplet_period_within_10_percent_of_rayleigh() {

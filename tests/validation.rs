@@ -29,7 +29,7 @@ fn pressure_profile(out: &std::path::Path, t0: f64, layer: f64) -> (Vec<(f64, f6
     let first = &snaps[0];
     let d = first.dim;
     // Free surface: the centre of the top particle layer of the initial state, where the
-    // Dirichlet condition p = 0 is imposed (docs/validation.md discusses the choice).
+    // Dirichlet condition p = 0 is imposed (docs/validation/hydrostatic.md discusses the choice).
     let h = (0..first.kind.len())
         .filter(|&i| first.kind[i] == 0)
         .map(|i| first.position[i * d + d - 1])
@@ -122,7 +122,7 @@ fn hydrostatic_2d_pressure_within_3_percent_and_settles() {
 /// A smaller time step must not set the tank moving. With gamma at every step (seed eq. 9
 /// as written) the number-density term's pressure grows as 1/dt^2 and pulls on the second
 /// row, whose neighbourhood the free surface truncates (n = 0.96 n0 on the lattice): at
-/// dt_max = 2.5e-4 s the tank reached 0.082 m/s within 1 s (`scripts/timestep`; 0.21 m/s
+/// dt_max = 2.5e-4 s the tank reached 0.082 m/s within 1 s (`scripts/studies/timestep`; 0.21 m/s
 /// within 0.25 s before `walls.suction = false`). The case's `gamma_dt` keeps that pressure
 /// independent of dt (0.004 m/s measured in the first 0.25 s, 0.001-0.002 after).
 #[test]
@@ -142,7 +142,7 @@ fn hydrostatic_2d_stays_at_rest_at_a_quarter_of_the_time_step() {
 /// The criterion in 3D, and no particle lost (in `hydrostatic_errors`): the case
 /// judges the wall particles by the fluid side of their neighbourhood (`walls.surface =
 /// "fluid_side"`) and corrects the top layer's gradient (`pressure.surface_correction`);
-/// +0.7% at the third layer (docs/validation.md). With `walls.surface = "count"` the walls level
+/// +0.7% at the third layer (docs/validation/hydrostatic.md). With `walls.surface = "count"` the walls level
 /// with the surface held the top layer up and the third layer was 14.7% high (4.8% with the
 /// correction alone).
 #[test]
@@ -157,9 +157,9 @@ fn hydrostatic_3d_pressure_within_3_percent() {
 /// to 0.12 m/s (0.05-0.12 per 0.25 s); with `walls.surface = "count"` it was 0.03-0.07 m/s, and
 /// with walls.suction = true 0.06-0.20 (the wall particles at the tank's vertical edges above
 /// the water line sat at down to -86 Pa and pulled the top layer's corner particles;
-/// docs/validation.md).
+/// docs/validation/hydrostatic.md).
 #[test]
-#[ignore = "known gap: the walled 3D tank moves at up to 0.12 m/s (docs/validation.md)"]
+#[ignore = "known gap: the walled 3D tank moves at up to 0.12 m/s (docs/validation/hydrostatic.md)"]
 fn hydrostatic_3d_stays_at_rest() {
     let name = "hydrostatic_3d_rest";
     let out = out_dir(name);
@@ -237,7 +237,7 @@ fn run_dam_break(case: &str, name: &str, dp: f64) -> (f64, Vec<(f64, f64, f64)>)
 
 /// The criterion: within 10% of the data for T <= 3 at L/36, and the physical bounds
 /// of `run_dam_break`. With gamma at every step instead of the case's `gamma_dt` the front
-/// was 10.3% ahead at T = 2.72 (docs/validation.md).
+/// was 10.3% ahead at T = 2.72 (docs/validation/hydrostatic.md).
 #[test]
 fn dam_break_2d_front_within_10_percent() {
     let (worst, _) = run_dam_break("dam_break_2d.toml", "dam_break_2d", 0.004);

@@ -1,4 +1,4 @@
-"""One row of the table of docs/stability.md from a run of scripts/studies/stability: the outcome
+"""One row of the table of docs/validation/stability.md from a run of scripts/studies/stability: the outcome
 (completed, or the diagnosis it stopped with), steps, time reached, the largest fluid speed,
 the bubble's rise and the wall time.
 

@@ -3,7 +3,7 @@ the largest speed (`max_speed` in stats.csv) every EVERY steps and its growth fa
 each EVERY steps, so that a growth made per step (the same factor per step whatever dt)
 tells itself from one made per unit of time; then, from the run's last snapshot, its
 fastest particles and the spread of the pressure of one fluid within BAND of each side
-wall against the middle of the domain (docs/validation.md, seed cases, "The time step is").
+wall against the middle of the domain (docs/validation/seed-cases.md, seed cases, "The time step is").
 
 usage: scripts/.venv/bin/python scripts/studies/step_growth.py [--every N] [--fluid NAME] [--band M] [--all] RUN [RUN ...]
 

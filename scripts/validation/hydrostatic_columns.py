@@ -10,7 +10,7 @@ spacings), and prints the relative error of their mean pressure against rho g (H
 the layer's centre, with the number of samples. Then, for the first and last snapshot, the
 fluid's number density against n0 (the median over the tank's interior: away from the side
 walls, the floor and the surface by 5 d_p) by the same distance bands, over the middle of
-the column. docs/validation.md ("Hydrostatic tank") quotes it.
+the column. docs/validation/hydrostatic.md ("Hydrostatic tank") quotes it.
 """
 import argparse
 import sys

@@ -3,7 +3,7 @@ difference of the water's extents along x and along the vertical over the snapsh
 period from a damped-cosine least-squares fit, against Rayleigh/Lamb's
 omega^2 = 6 sigma / (R^3 (rho_in + rho_out)) (2D). With several runs (an ensemble that
 differs only in the CG tolerance, `scripts/validation/oscillation`) it also prints the median period:
-one run's period is chaotic (docs/validation.md, "Oscillating droplet").
+one run's period is chaotic (docs/validation/oscillating-droplet.md).
 
 With --drift, also the water's mean velocity and its angular velocity about its centroid
 (L / I) every 0.05 s: a droplet released symmetric in zero gravity should neither drift nor

@@ -1,5 +1,5 @@
 """Rise velocity of a seed-case bubble against the spherical-cap correlation
-(docs/validation.md, "Seed cases"): a 24 mm air bubble in water or silicone oil has
+(docs/validation/seed-cases.md): a 24 mm air bubble in water or silicone oil has
 Eo = rho g d_e^2 / sigma of 80-270, the spherical-cap regime, where
 
   U_inf = 0.711 sqrt(g d_e)                          (Davies & Taylor 1950; Clift, Grace &

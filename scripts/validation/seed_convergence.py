@@ -1,4 +1,4 @@
-"""Runs of one seed case at several spacings side by side (docs/validation.md): per time, the
+"""Runs of one seed case at several spacings side by side (docs/validation/seed-cases.md): per time, the
 water/oil area ratio A/A0, the bubble centroid's height, the water's and the oil's tops, the bubble's
 width D_x and its aspect ratio D_x / D_z, from each run's stats.csv.
 

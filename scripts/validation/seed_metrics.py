@@ -1,4 +1,4 @@
-"""Key figures of a seed-case run from stats.csv (docs/validation.md, "Seed cases"): when the
+"""Key figures of a seed-case run from stats.csv (docs/validation/seed-cases.md): when the
 bubble's top reaches the liquid surface, its rise velocity, D_x / D_z, the liquids' maximum
 heights, and the interface-area ratios.
 

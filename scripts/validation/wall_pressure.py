@@ -9,7 +9,7 @@ domain, and for each kind of place (a side face, or an edge where two side faces
 prints the mean of the wall particles' time-averaged pressure over the snapshots with
 t >= t0, their range, and the fraction of them at p = 0 (Dirichlet) on average; and, from the
 first snapshot, their neighbour count against N0 (the count of an interior particle).
-docs/validation.md ("The number-density term and the time step", "Hydrostatic tank") quotes it.
+docs/validation/hydrostatic.md ("The number-density term and the time step", "Hydrostatic tank") quotes it.
 """
 import argparse
 import sys

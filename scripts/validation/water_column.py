@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """The column of the lower liquid that a bubble pulls up through a liquid/liquid interface
-(seed Figs. 9-10; docs/validation.md, "Seed cases"): per snapshot, its cross-section by height
+(seed Figs. 9-10; docs/validation/seed-cases.md): per snapshot, its cross-section by height
 and its neck, the narrowest section between the interface and the column's top.
 
 The column is the lower liquid's particles more than 2 d_p above its initial top (the

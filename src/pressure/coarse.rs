@@ -25,7 +25,7 @@ use crate::comm::Reduce;
 /// Rows of an aggregate aimed at: the finest boxes (about one row each) merged
 /// log2(BOX_ROWS) times. Smaller aggregates take fewer CG iterations and a larger coarse
 /// system; at 16 rows the iterations hardly depend on the size of the system (33-40 a step
-/// from 2,000 to 62,000 particles in `scripts/precond`, docs/performance.md).
+/// from 2,000 to 62,000 particles in `scripts/perf/precond`, docs/performance.md).
 pub const BOX_ROWS: usize = 16;
 /// Most aggregates of the coarse level.
 pub const COARSE_MAX: usize = 8192;

@@ -77,13 +77,13 @@ impl PressureGradient {
     /// of the pressure below it (the inverse moment of a half neighbourhood is 2d along the
     /// normal, which the bound admits; a sparser one, such as a splash's, keeps d I). The
     /// particles next to the surface keep d I: correcting them too made the top rows of a
-    /// tank at rest churn (docs/validation.md). The stabilising p_i - phat_i part always
+    /// tank at rest churn (docs/validation/hydrostatic.md). The stabilising p_i - phat_i part always
     /// keeps d I. With `skip_surface_walls` the wall particles judged free-surface are
     /// left out of the sums and of the correction matrix: they stand in the void above the
     /// liquid or level with its surface, and their p = 0 is no pressure of the liquid. Their
     /// dummies stay (leaving them out too, an experiment in code not kept, made the walled 3D
     /// tank's top layer churn at 0.10-0.20 m/s, against 0.05-0.12 with them:
-    /// docs/validation.md). With per-phase walls (`per_phase`) a wall neighbour contributes
+    /// docs/validation/hydrostatic.md). With per-phase walls (`per_phase`) a wall neighbour contributes
     /// its pressure of i's density class, and a dummy that of its wall partner extrapolated
     /// with that class's density, both with beta = 1 / rho_class, in the sum and in phat.
     #[allow(clippy::too_many_arguments)]
