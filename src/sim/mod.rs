@@ -19,6 +19,8 @@ mod setup;
 mod state;
 mod stats;
 mod summary;
+#[cfg(test)]
+mod tests;
 
 use crate::pressure::step::PressureStep;
 use diagnostics::Diagnostics;
