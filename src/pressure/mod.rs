@@ -9,6 +9,7 @@ pub mod coarse;
 pub mod fixed;
 pub mod gradient;
 pub mod laplacian;
+pub mod per_phase;
 pub mod ppe;
 pub mod precond;
 pub mod skyline;
