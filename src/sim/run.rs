@@ -8,6 +8,7 @@ use crate::comm::{Comm, Reduce};
 use crate::error::SimError;
 use crate::output::{prepare_dir, Output};
 use crate::timers::{Phase, Timers};
+use crate::timestep::DtLimits;
 
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -50,6 +51,10 @@ impl<const D: usize> Simulation<D> {
         agree(comm, r)
     }
 
+    /// The run loop: each step's dt from the limits, the step, its stats row, the
+    /// snapshots and checkpoints that fall due, and the progress line. On failure the
+    /// stats and a last snapshot are kept. Returns the output and the loop's outcome.
+    /// Collective.
     #[allow(clippy::type_complexity)]
     pub(super) fn run_timed(
         &mut self,
@@ -58,6 +63,43 @@ impl<const D: usize> Simulation<D> {
         wall0: Instant,
         timers: &mut Timers,
     ) -> Result<(Output, Result<(), SimError>), SimError> {
+        let (mut out, header) = self.open_output(comm, opts)?;
+        let mut sched = self.schedule(comm, &mut out, &header, timers)?;
+        let result: Result<(), SimError> = (|| {
+            while self.clock.time < sched.end * (1.0 - 1e-12) && self.clock.step < sched.max_steps {
+                let limits = self.limits(comm);
+                let dt = self.next_dt(comm, &limits, &sched)?;
+                // A checkpoint follows this step when its time is due or the run ends.
+                self.domain.keep_search = sched.ckpt_interval > 0.0
+                    && (self.clock.time + dt >= sched.next_ckpt - 1e-9 * dt
+                        || self.clock.time + dt >= sched.end * (1.0 - 1e-12)
+                        || self.clock.step + 1 >= sched.max_steps);
+                self.advance_timed(dt, comm, timers)?;
+                self.after_step(comm, &mut out, &header, &mut sched, dt, timers)?;
+                if !opts.quiet && comm.is_root() {
+                    self.progress(&mut sched, wall0, dt, &limits);
+                }
+            }
+            let r = self.diag.pending.take().map_or(Ok(()), Err);
+            agree(comm, r)
+        })();
+        // On failure, keep what was computed: a final diagnostic snapshot and the stats.
+        // Every rank has the error (errors are agreed), so the collective write is safe.
+        if result.is_err() && self.clock.step != sched.last_snap_step {
+            let _ = self.write_snapshot(&mut out, comm);
+        }
+        let r = out.flush().map_err(SimError::from);
+        agree(comm, r)?;
+        Ok((out, result))
+    }
+
+    /// The output directory made (or continued in place by `--resume`) and case.toml
+    /// written; returns it with the stats header. Collective.
+    fn open_output(
+        &self,
+        comm: &Comm,
+        opts: &RunOptions,
+    ) -> Result<(Output, Vec<String>), SimError> {
         let dir = opts.out_dir.clone();
         let in_place = self.clock.resume.filter(|_| opts.in_place);
         let r = if comm.is_root() && in_place.is_none() {
@@ -81,137 +123,171 @@ impl<const D: usize> Simulation<D> {
             .map_err(SimError::from)
             .and_then(|t| out.write_text("case.toml", &t).map_err(SimError::from));
         agree(comm, r)?;
-        let end = self.case.time.end;
+        Ok((out, header))
+    }
+
+    /// The output schedule: a new run writes its first stats row and snapshot; a restart
+    /// continues the schedule of its checkpoint (whose own row and snapshot are in the
+    /// first run's output). Collective.
+    fn schedule(
+        &self,
+        comm: &Comm,
+        out: &mut Output,
+        header: &[String],
+        timers: &mut Timers,
+    ) -> Result<Schedule, SimError> {
+        let t = &self.case.time;
         let interval = self.case.output.interval;
-        let dt_min = self
-            .case
-            .time
-            .dt_min
-            .unwrap_or(self.case.time.dt_max * 1e-4);
-        let mut next_out = interval;
         let ckpt_interval = self.case.output.checkpoint_interval;
-        let mut next_ckpt = ckpt_interval;
+        let mut sched = Schedule {
+            end: t.end,
+            max_steps: t.max_steps.unwrap_or(u64::MAX),
+            dt_min: t.dt_min.unwrap_or(t.dt_max * 1e-4),
+            interval,
+            next_out: interval,
+            ckpt_interval,
+            next_ckpt: ckpt_interval,
+            last_snap_step: self.clock.step,
+            t0: self.clock.time,
+            last_progress: Instant::now(),
+        };
         match self.clock.resume {
-            // A restart continues the output schedule; its first stats row and snapshot are
-            // those of the first new step (the checkpoint's own are in the first run's output).
             Some(r) => {
-                next_out = r.next_output;
-                next_ckpt = r.next_checkpoint;
+                sched.next_out = r.next_output;
+                sched.next_ckpt = r.next_checkpoint;
                 out.set_first_index(r.snapshots);
-                if ckpt_interval > 0.0 && next_ckpt <= self.clock.time {
-                    while next_ckpt <= self.clock.time {
-                        next_ckpt += ckpt_interval;
+                if ckpt_interval > 0.0 && sched.next_ckpt <= self.clock.time {
+                    while sched.next_ckpt <= self.clock.time {
+                        sched.next_ckpt += ckpt_interval;
                     }
                 }
             }
             None => {
                 let row = agree(comm, self.stats_row(comm))?;
-                let r = out.stats_row(&header, &row).map_err(SimError::from);
+                let r = out.stats_row(header, &row).map_err(SimError::from);
                 agree(comm, r)?;
-                timers.time(Phase::Output, || self.write_snapshot(&mut out, comm))?;
+                timers.time(Phase::Output, || self.write_snapshot(out, comm))?;
             }
         }
-        let mut last_snap_step = self.clock.step;
-        let t0 = self.clock.time;
-        let mut last_progress = Instant::now();
-        let max_steps = self.case.time.max_steps.unwrap_or(u64::MAX);
-        let result: Result<(), SimError> = (|| {
-            while self.clock.time < end * (1.0 - 1e-12) && self.clock.step < max_steps {
-                let limits = self.limits(comm);
-                let mut dt = limits.dt();
-                let left = end - self.clock.time;
-                if dt >= left {
-                    dt = left;
-                } else if dt < dt_min {
-                    return Err(SimError::DtTooSmall {
-                        dt,
-                        dt_min,
-                        step: self.clock.step,
-                        time: self.clock.time,
-                        max_speed: comm.max(self.state.fluid_max_speed()),
-                    });
-                } else if 2.0 * dt > left {
-                    // Two equal steps to time.end, never a full one and a sliver: the PPE's
-                    // number-density source scales as 1/dt^2, so a sliver of a step would
-                    // undo the whole density error in it and kick the particles (49 m/s
-                    // after a step of 2e-6 s that followed steps of 1e-4 s).
-                    dt = 0.5 * left;
-                }
-                // A checkpoint follows this step when its time is due or the run ends.
-                self.domain.keep_search = ckpt_interval > 0.0
-                    && (self.clock.time + dt >= next_ckpt - 1e-9 * dt
-                        || self.clock.time + dt >= end * (1.0 - 1e-12)
-                        || self.clock.step + 1 >= max_steps);
-                self.advance_timed(dt, comm, timers)?;
-                // A failed stats write on rank 0 (pending) stops every rank here, a step later.
-                let row = timers.time(Phase::Stats, || {
-                    let r = self.stats_row(comm);
-                    let r = match self.diag.pending.take() {
-                        Some(e) => Err(e),
-                        None => r,
-                    };
-                    agree(comm, r)
-                })?;
-                if let Err(e) = timers.time(Phase::Output, || out.stats_row(&header, &row)) {
-                    self.diag.pending = Some(e.into());
-                }
-                let due = interval > 0.0 && self.clock.time >= next_out - 1e-9 * dt;
-                let last = self.clock.time >= end * (1.0 - 1e-12) || self.clock.step >= max_steps;
-                if due || last {
-                    while interval > 0.0 && next_out <= self.clock.time + 1e-9 * dt {
-                        next_out += interval;
-                    }
-                    timers.time(Phase::Output, || self.write_snapshot(&mut out, comm))?;
-                    last_snap_step = self.clock.step;
-                }
-                if self.domain.keep_search {
-                    while next_ckpt <= self.clock.time + 1e-9 * dt {
-                        next_ckpt += ckpt_interval;
-                    }
-                    timers.time(Phase::Output, || {
-                        self.write_checkpoint(&mut out, comm, next_out, next_ckpt)
-                    })?;
-                    self.domain.keep_search = false;
-                    self.domain.search_copy = Vec::new();
-                }
-                if !opts.quiet
-                    && comm.is_root()
-                    && last_progress.elapsed().as_secs_f64() >= self.case.output.progress_interval
-                {
-                    last_progress = Instant::now();
-                    let el = wall0.elapsed().as_secs_f64();
-                    let frac = self.clock.time / end;
-                    // From this run's own pace: a restarted run began at t0.
-                    let done = self.clock.time - t0;
-                    let eta = if done > 0.0 {
-                        el * (end - self.clock.time) / done
-                    } else {
-                        0.0
-                    };
-                    eprintln!(
-                        "t = {:.5} / {end} s ({:5.1}%)  step {}  dt {:.2e} ({})  CG {} it  res {:.1e}  elapsed {}  ETA {}",
-                        self.clock.time,
-                        100.0 * frac,
-                        self.clock.step,
-                        dt,
-                        limits.binding(),
-                        self.diag.last_cg.0,
-                        self.diag.last_cg.1,
-                        fmt_secs(el),
-                        fmt_secs(eta)
-                    );
-                }
-            }
-            let r = self.diag.pending.take().map_or(Ok(()), Err);
-            agree(comm, r)
-        })();
-        // On failure, keep what was computed: a final diagnostic snapshot and the stats.
-        // Every rank has the error (errors are agreed), so the collective write is safe.
-        if result.is_err() && self.clock.step != last_snap_step {
-            let _ = self.write_snapshot(&mut out, comm);
-        }
-        let r = out.flush().map_err(SimError::from);
-        agree(comm, r)?;
-        Ok((out, result))
+        Ok(sched)
     }
+
+    /// The next step's length: the limits' dt, cut to reach time.end in one step or two
+    /// equal ones; an error below dt_min (the flow is blowing up).
+    fn next_dt(&self, comm: &Comm, limits: &DtLimits, sched: &Schedule) -> Result<f64, SimError> {
+        let mut dt = limits.dt();
+        let left = sched.end - self.clock.time;
+        if dt >= left {
+            dt = left;
+        } else if dt < sched.dt_min {
+            return Err(SimError::DtTooSmall {
+                dt,
+                dt_min: sched.dt_min,
+                step: self.clock.step,
+                time: self.clock.time,
+                max_speed: comm.max(self.state.fluid_max_speed()),
+            });
+        } else if 2.0 * dt > left {
+            // Two equal steps to time.end, never a full one and a sliver: the PPE's
+            // number-density source scales as 1/dt^2, so a sliver of a step would
+            // undo the whole density error in it and kick the particles (49 m/s
+            // after a step of 2e-6 s that followed steps of 1e-4 s).
+            dt = 0.5 * left;
+        }
+        Ok(dt)
+    }
+
+    /// After a step: its stats row, then the snapshot and checkpoint that fall due. A
+    /// failed stats write on rank 0 (pending) stops every rank here, a step later.
+    /// Collective.
+    fn after_step(
+        &mut self,
+        comm: &Comm,
+        out: &mut Output,
+        header: &[String],
+        sched: &mut Schedule,
+        dt: f64,
+        timers: &mut Timers,
+    ) -> Result<(), SimError> {
+        let row = timers.time(Phase::Stats, || {
+            let r = self.stats_row(comm);
+            let r = match self.diag.pending.take() {
+                Some(e) => Err(e),
+                None => r,
+            };
+            agree(comm, r)
+        })?;
+        if let Err(e) = timers.time(Phase::Output, || out.stats_row(header, &row)) {
+            self.diag.pending = Some(e.into());
+        }
+        let (time, interval) = (self.clock.time, sched.interval);
+        let due = interval > 0.0 && time >= sched.next_out - 1e-9 * dt;
+        let last = time >= sched.end * (1.0 - 1e-12) || self.clock.step >= sched.max_steps;
+        if due || last {
+            while interval > 0.0 && sched.next_out <= time + 1e-9 * dt {
+                sched.next_out += interval;
+            }
+            timers.time(Phase::Output, || self.write_snapshot(out, comm))?;
+            sched.last_snap_step = self.clock.step;
+        }
+        if self.domain.keep_search {
+            while sched.next_ckpt <= time + 1e-9 * dt {
+                sched.next_ckpt += sched.ckpt_interval;
+            }
+            let (next_out, next_ckpt) = (sched.next_out, sched.next_ckpt);
+            timers.time(Phase::Output, || {
+                self.write_checkpoint(out, comm, next_out, next_ckpt)
+            })?;
+            self.domain.keep_search = false;
+            self.domain.search_copy = Vec::new();
+        }
+        Ok(())
+    }
+
+    /// The progress line on standard error, at most every `output.progress_interval` s.
+    fn progress(&self, sched: &mut Schedule, wall0: Instant, dt: f64, limits: &DtLimits) {
+        if sched.last_progress.elapsed().as_secs_f64() < self.case.output.progress_interval {
+            return;
+        }
+        sched.last_progress = Instant::now();
+        let (time, end) = (self.clock.time, sched.end);
+        let el = wall0.elapsed().as_secs_f64();
+        // From this run's own pace: a restarted run began at t0.
+        let done = time - sched.t0;
+        let eta = if done > 0.0 {
+            el * (end - time) / done
+        } else {
+            0.0
+        };
+        eprintln!(
+            "t = {:.5} / {end} s ({:5.1}%)  step {}  dt {:.2e} ({})  CG {} it  res {:.1e}  elapsed {}  ETA {}",
+            time,
+            100.0 * time / end,
+            self.clock.step,
+            dt,
+            limits.binding(),
+            self.diag.last_cg.0,
+            self.diag.last_cg.1,
+            fmt_secs(el),
+            fmt_secs(eta)
+        );
+    }
+}
+
+/// Where the run loop's output schedule stands.
+struct Schedule {
+    end: f64,
+    max_steps: u64,
+    dt_min: f64,
+    /// Snapshot interval and the next snapshot's time [s].
+    interval: f64,
+    next_out: f64,
+    /// Checkpoint interval and the next checkpoint's time [s].
+    ckpt_interval: f64,
+    next_ckpt: f64,
+    /// The step of the last snapshot written.
+    last_snap_step: u64,
+    /// The time the run (or restart) began at, for the ETA.
+    t0: f64,
+    last_progress: Instant,
 }
