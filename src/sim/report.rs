@@ -327,8 +327,9 @@ impl<const D: usize> Simulation<D> {
             laplacian: (self.pressure.params.laplacian, self.pressure.params.c_lap),
             tension: self
                 .models
-                .csf
-                .as_ref()
+                .forces
+                .tension
+                .csf()
                 .map(|c| {
                     let ph = &self.state.phases;
                     let mut pairs = Vec::new();
@@ -362,7 +363,7 @@ impl<const D: usize> Simulation<D> {
                     }
                 })
                 .or_else(|| {
-                    self.models.tension.as_ref().map(|t| {
+                    self.models.forces.tension.potential().map(|t| {
                         let ph = &self.state.phases;
                         let mut pairs = Vec::new();
                         for a in (0..ph.len()).filter(|&a| !ph.void[a]) {

@@ -10,6 +10,7 @@ use crate::config::{Case, Face, WallPairDensity, WallSurface};
 use crate::csf::{surface_energies, Csf};
 use crate::decomp::{Slabs, DUMMY_LOAD};
 use crate::error::SimError;
+use crate::forces::{CsfForce, Forces, PotentialForce, Tension, ViscousForce};
 use crate::halo::{Halo, Periodic};
 use crate::lattice::{Lattice, LatticeConstants};
 use crate::multiphase::Phases;
@@ -23,7 +24,7 @@ use crate::pressure::{self, GradientScheme, LaplacianScheme, Preconditioner, Sou
 use crate::scene::Scene;
 use crate::shifting::{ShiftVelocity, Shifting};
 use crate::surface_tension::{PotentialTension, TensionInputs};
-use crate::viscosity::{ViscosityMean, ViscousStress};
+use crate::viscosity::{ViscosityMean, ViscosityModel, ViscousStress};
 use crate::walls::WallFriction;
 use crate::Vector;
 
@@ -213,10 +214,23 @@ fn build_models<const D: usize>(
     }
     let viscosity_mean = ViscosityMean::from_name(&case.physics.viscosity_mean)?;
     let viscous_stress = ViscousStress::from_name(&case.physics.viscous_stress)?;
-    Ok(Models {
-        tension: build_tension::<D>(case, phases, lattice, volume),
-        csf: build_csf(case, phases, consts),
+    let c_lap = 2.0 * D as f64 / (consts.lambda * consts.n0);
+    let viscous = ViscousForce {
+        model: ViscosityModel::Laplacian(viscosity_mean, viscous_stress, consts.n0),
         friction: WallFriction::new(case)?,
+        c_lap,
+        re,
+    };
+    let tension = match (
+        build_csf(case, phases, consts),
+        build_tension::<D>(case, phases, lattice, volume),
+    ) {
+        (Some(c), _) => Tension::Csf(CsfForce::new(c)),
+        (None, Some(t)) => Tension::Potential(PotentialForce::new(t)),
+        (None, None) => Tension::None,
+    };
+    Ok(Models {
+        forces: Forces { viscous, tension },
         shifting: (case.shifting.model == "lind").then_some(Shifting {
             coefficient: case.shifting.coefficient,
             dp,
@@ -224,12 +238,7 @@ fn build_models<const D: usize>(
             n0: consts.n0,
             velocity: ShiftVelocity::from_name(&case.shifting.velocity),
         }),
-        normals: Vec::new(),
-        band: Vec::new(),
-        sigma: Vec::new(),
         nu_max: crate::timestep::viscous_nu(case, viscosity_mean),
-        viscosity_mean,
-        viscous_stress,
         collision: case.collision.enabled.then_some(Collision {
             distance: case.collision.distance * dp,
             restitution: case.collision.restitution,

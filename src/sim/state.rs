@@ -6,10 +6,11 @@ use rayon::prelude::*;
 use super::{Domain, MIN_LEN};
 use crate::comm::Comm;
 use crate::config::WallPairDensity;
+use crate::forces::ParticleView;
 use crate::lattice::{Lattice, LatticeConstants};
 use crate::multiphase::Phases;
 use crate::multiphase::{harmonic_density, nearest_density, smoothed_density};
-use crate::neighbor::CellGrid;
+use crate::neighbor::{CellGrid, NeighborList};
 use crate::particles::Kind;
 use crate::particles::Particles;
 use crate::pressure::step::{CorrectState, StepInputs};
@@ -73,7 +74,34 @@ pub(crate) fn par_fluid<T: Send + Copy + Sync>(
     par_each(out, |i| if kind[i] == Kind::Fluid { f(i) } else { other });
 }
 
+/// The explicit forces' view of the particles and their fields (`State::view`, or from
+/// the fields apart where another field is written meanwhile).
+pub(crate) fn forces_view<'a, const D: usize>(
+    p: &'a Particles<D>,
+    rho: &'a [f64],
+    mu: &'a [f64],
+    phases: &'a Phases,
+    list: &'a NeighborList,
+) -> ParticleView<'a, D> {
+    ParticleView {
+        pos: &p.pos,
+        vel: &p.vel,
+        kind: &p.kind,
+        fluid: &p.fluid,
+        rho,
+        mu,
+        fluid_density: &phases.density,
+        list,
+        n_owned: p.n_owned,
+    }
+}
+
 impl<const D: usize> State<D> {
+    /// What the explicit forces read of the state.
+    pub(crate) fn view<'a>(&'a self, list: &'a NeighborList) -> ParticleView<'a, D> {
+        forces_view(&self.p, &self.rho, &self.mu, &self.phases, list)
+    }
+
     /// What the pressure solve reads of the state.
     pub(crate) fn step_inputs(&self) -> StepInputs<'_, D> {
         StepInputs {
@@ -233,10 +261,5 @@ impl<const D: usize> State<D> {
             .filter(|&i| kind[i] == Kind::Fluid)
             .map(|i| vel[i].norm())
             .reduce(|| 0.0, f64::max)
-    }
-
-    /// The Laplacian model's constant 2 D / (lambda n0) of the explicit viscous term.
-    pub(crate) fn c_lap(&self) -> f64 {
-        2.0 * D as f64 / (self.consts.lambda * self.consts.n0)
     }
 }
