@@ -22,7 +22,7 @@
 //! velocity; as a velocity (to 0.8 d_p in one step) it threw particles out of the
 //! hydrostatic tank.
 
-use crate::neighbor::NeighborList;
+use crate::forces::ParticleView;
 use crate::particles::Kind;
 use crate::Vector;
 
@@ -39,18 +39,13 @@ impl Collision {
     /// Velocity change and displacement of owned fluid particle i. `gas[f]` tells whether
     /// fluid f is a gas: gas particles take no part in the push.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
     pub fn delta_v<const D: usize>(
         &self,
         i: usize,
-        pos: &[Vector<D>],
-        vel: &[Vector<D>],
-        kind: &[Kind],
-        rho: &[f64],
-        fluid: &[i32],
+        v: &ParticleView<'_, D>,
         gas: &[bool],
-        list: &NeighborList,
     ) -> (Vector<D>, Vector<D>) {
+        let (pos, vel, kind, rho, fluid, list) = (v.pos, v.vel, v.kind, v.rho, v.fluid, v.list);
         let is_gas = |k: usize| kind[k] == Kind::Fluid && gas[fluid[k] as usize];
         let dc = self.distance;
         let d2 = dc * dc;
@@ -88,6 +83,7 @@ impl Collision {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::neighbor::NeighborList;
 
     /// Particle 0 at rest at the origin, particle 1 at (gap, 0) moving at (rel, 0); d_p = 1.
     fn pair(overlap: f64, gap: f64, rel: f64, rho1: f64) -> [(Vector<2>, Vector<2>); 2] {
@@ -106,7 +102,18 @@ mod tests {
             restitution: 0.2,
             overlap,
         };
-        [0, 1].map(|i| col.delta_v(i, &pos, &vel, &kind, &rho, &fluid, &gas, &list))
+        let view = ParticleView {
+            pos: &pos,
+            vel: &vel,
+            kind: &kind,
+            fluid: &fluid,
+            rho: &rho,
+            mu: &[],
+            fluid_density: &[],
+            list: &list,
+            n_owned: 2,
+        };
+        [0, 1].map(|i| col.delta_v(i, &view, &gas))
     }
 
     #[test]

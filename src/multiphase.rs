@@ -16,6 +16,7 @@
 //! wall's density in the pair coefficient too.
 
 use crate::config::Case;
+use crate::forces::ParticleView;
 use crate::neighbor::NeighborList;
 use crate::particles::Kind;
 use crate::Vector;
@@ -202,18 +203,15 @@ pub fn nearest_density<const D: usize>(
 /// `beta_count` neighbours of its own phase (walls and dummies count as its own phase) and
 /// at least one neighbour of fluid b. Adds 1 to `counts[b]` for each such b.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub fn interface_counts<const D: usize>(
     i: usize,
-    pos: &[Vector<D>],
-    kind: &[Kind],
-    fluid: &[i32],
-    list: &NeighborList,
+    v: &ParticleView<'_, D>,
     re: f64,
     beta_count: f64,
     seen: &mut [bool],
     counts: &mut [u64],
 ) {
+    let (pos, kind, fluid, list) = (v.pos, v.kind, v.fluid, v.list);
     let fi = fluid[i];
     seen.iter_mut().for_each(|s| *s = false);
     let mut same = 0u32;

@@ -113,11 +113,12 @@ impl<const D: usize> Models<D> {
                 scratch,
                 scratch_dx,
                 rho,
+                mu,
                 phases,
                 ..
             } = state;
-            let (pos, vel, kind, fluid, list) = (&p.pos, &p.vel, &p.kind, &p.fluid, &domain.list);
-            let gas = &phases.gas;
+            let view = forces_view(p, rho, mu, phases, &domain.list);
+            let (kind, gas) = (view.kind, &phases.gas);
             scratch[..n_owned]
                 .par_iter_mut()
                 .zip(scratch_dx[..n_owned].par_iter_mut())
@@ -125,7 +126,7 @@ impl<const D: usize> Models<D> {
                 .with_min_len(MIN_LEN)
                 .for_each(|(i, (dv, dx))| {
                     (*dv, *dx) = if kind[i] == Kind::Fluid {
-                        col.delta_v(i, pos, vel, kind, rho, fluid, gas, list)
+                        col.delta_v(i, &view, gas)
                     } else {
                         (Vector::<D>::zeros(), Vector::<D>::zeros())
                     };

@@ -227,13 +227,8 @@ impl<const D: usize> Simulation<D> {
         }
         let nf = self.state.phases.len();
         let beta = self.case.surface_tension.beta * self.state.consts.count0 as f64;
-        let (pos, kind, fluid, list, re) = (
-            &self.state.p.pos,
-            &self.state.p.kind,
-            &self.state.p.fluid,
-            &self.domain.list,
-            self.state.re,
-        );
+        let view = self.state.view(&self.domain.list);
+        let (kind, fluid, re) = (view.kind, view.fluid, self.state.re);
         // counts[a * nf + b]: particles of a on its interface with b.
         let counts = (0..self.state.p.n_owned)
             .into_par_iter()
@@ -243,17 +238,7 @@ impl<const D: usize> Simulation<D> {
                 || (vec![0u64; nf * nf], vec![false; nf]),
                 |(mut c, mut seen), i| {
                     let a = fluid[i] as usize;
-                    interface_counts(
-                        i,
-                        pos,
-                        kind,
-                        fluid,
-                        list,
-                        re,
-                        beta,
-                        &mut seen,
-                        &mut c[a * nf..(a + 1) * nf],
-                    );
+                    interface_counts(i, &view, re, beta, &mut seen, &mut c[a * nf..(a + 1) * nf]);
                     (c, seen)
                 },
             )
