@@ -22,6 +22,7 @@
 //! Antonoff's rule, sigma'_w = (sigma_wg + sigma_wo - sigma_og) / 2 and so on; with more
 //! than three phases the pair tensions are fitted in the least-squares sense).
 
+use crate::forces::ParticleView;
 use crate::neighbor::NeighborList;
 use crate::particles::Kind;
 use crate::Vector;
@@ -135,20 +136,16 @@ impl Csf {
 
     /// The acceleration of owned fluid particle i by the surface energy `e` of phase a,
     /// given the normals of phase a on all particles and the fluids' densities.
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn acceleration<const D: usize>(
         &self,
         a: usize,
         e: f64,
         i: usize,
-        pos: &[Vector<D>],
-        kind: &[Kind],
-        fluid: &[i32],
+        v: &ParticleView<'_, D>,
         normals: &[Vector<D>],
-        density: &[f64],
-        list: &NeighborList,
     ) -> Vector<D> {
+        let (pos, kind, fluid, list, density) = (v.pos, v.kind, v.fluid, v.list, v.fluid_density);
         let ni = normals[i];
         if !self.reliable(&ni) {
             return Vector::<D>::zeros();
@@ -267,7 +264,18 @@ mod tests {
             if !csf.reliable(&normals[i]) || (side >= 0 && fluid[i] != side) {
                 continue;
             }
-            let a = csf.acceleration(1, 1.0, i, &pos, &kind, &fluid, &normals, &density, &list);
+            let view = ParticleView {
+                pos: &pos,
+                vel: &[],
+                kind: &kind,
+                fluid: &fluid,
+                rho: &[],
+                mu: &[],
+                fluid_density: &density,
+                list: &list,
+                n_owned: pos.len(),
+            };
+            let a = csf.acceleration(1, 1.0, i, &view, &normals);
             // a = kappa n / rho_m: recover kappa along n.
             let rho_m = 0.5 * (997.0 + 1.18);
             let n = normals[i];

@@ -30,6 +30,7 @@
 //! T = sigma k S, S = (1/A) sum_pairs s_i s_j (-(r - l0)(r - r_e)) (x^2 - z^2) / r over a
 //! half lattice (x along the surface, z normal to it). So k = 1 / S.
 
+use crate::forces::ParticleView;
 use crate::kernel::weight;
 use crate::lattice::Lattice;
 use crate::neighbor::NeighborList;
@@ -254,18 +255,15 @@ impl PotentialTension {
 
     /// Acceleration of owned fluid particle i, given every particle's band weight and
     /// tension.
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn acceleration<const D: usize>(
         &self,
         i: usize,
-        pos: &[Vector<D>],
-        kind: &[Kind],
-        fluid: &[i32],
+        v: &ParticleView<'_, D>,
         weight: &[f64],
         sigma: &[f64],
-        list: &NeighborList,
     ) -> Vector<D> {
+        let (pos, kind, fluid, list) = (v.pos, v.kind, v.fluid, v.list);
         let si = weight[i];
         if si == 0.0 {
             return Vector::<D>::zeros();

@@ -59,17 +59,7 @@ impl<const D: usize> ExplicitForce<D> for CsfForce<D> {
     fn accumulate(&self, i: usize, v: &ParticleView<'_, D>, a: &mut Vector<D>) {
         let c = &self.model;
         for (k, &(fa, e)) in c.energies.iter().enumerate() {
-            *a += c.acceleration(
-                fa,
-                e,
-                i,
-                v.pos,
-                v.kind,
-                v.fluid,
-                &self.normals[k],
-                v.fluid_density,
-                v.list,
-            );
+            *a += c.acceleration(fa, e, i, v, &self.normals[k]);
         }
     }
 }

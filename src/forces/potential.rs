@@ -57,8 +57,6 @@ impl<const D: usize> ExplicitForce<D> for PotentialForce<D> {
 
     #[inline(always)]
     fn accumulate(&self, i: usize, v: &ParticleView<'_, D>, a: &mut Vector<D>) {
-        *a += self
-            .model
-            .acceleration(i, v.pos, v.kind, v.fluid, &self.band, &self.sigma, v.list);
+        *a += self.model.acceleration(i, v, &self.band, &self.sigma);
     }
 }
