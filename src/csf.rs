@@ -42,30 +42,8 @@ pub struct Csf {
     pub curvature: Curvature,
 }
 
-/// How the CSF curvature -div(m) of the unit normal m is estimated from the band neighbours
-/// j' (those with a reliable normal).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Curvature {
-    /// -(d / sum w) sum (m_j - m_i) . r_ij w / r^2 (Morris 2000). The normalisation assumes
-    /// neighbours in every direction; the band is a strip along the interface, so this
-    /// overestimates the curvature of a circle of R = 10 d_p by about 22%.
-    Morris,
-    /// -trace(G), G = [sum (m_j - m_i) (x) r_ij w / r^2] [sum r_ij (x) r_ij w / r^2]^-1: the
-    /// gradient of m exact for a linear field on any neighbour set (the moment matrix of
-    /// Khayyer & Gotoh's gradient correction over the band neighbours). Falls back to
-    /// Morris where the moment matrix is singular.
-    Corrected,
-}
-
-impl Curvature {
-    pub fn from_name(name: &str) -> Curvature {
-        if name == "morris" {
-            Curvature::Morris
-        } else {
-            Curvature::Corrected
-        }
-    }
-}
+/// How the CSF curvature is estimated (`surface_tension.curvature`).
+pub use crate::config::Curvature;
 
 /// Per-fluid surface energies sigma' with sigma'_a + sigma'_b = sigma_ab for every pair
 /// (least squares with more than three fluids). `tension(a, b)` for a != b.

@@ -1,7 +1,6 @@
 //! Initial particle lattices (2D square/hex, 3D cubic/HCP) and the constants n0, N0 and
 //! lambda computed from the lattice itself (never from continuum integrals).
 
-use crate::error::CaseError;
 use crate::kernel::weight;
 use crate::Vector;
 
@@ -18,28 +17,6 @@ pub enum Lattice {
 }
 
 impl Lattice {
-    /// Parses a lattice name; "auto" picks the close-packed lattice of the dimension.
-    pub fn from_name(name: &str, dim: usize) -> Result<Lattice, CaseError> {
-        let l = match (name, dim) {
-            ("auto", 2) | ("hex", 2) => Lattice::Hex,
-            ("auto", 3) | ("hcp", 3) => Lattice::Hcp,
-            ("square", 2) => Lattice::Square,
-            ("cubic", 3) => Lattice::Cubic,
-            _ => {
-                let valid = if dim == 2 {
-                    "\"square\" or \"hex\""
-                } else {
-                    "\"cubic\" or \"hcp\""
-                };
-                return Err(CaseError::Invalid {
-                    key: "particles.lattice".into(),
-                    msg: format!("\"{name}\" is not a {dim}D lattice; use {valid}"),
-                });
-            }
-        };
-        Ok(l)
-    }
-
     pub fn name(self) -> &'static str {
         match self {
             Lattice::Square => "square",

@@ -16,7 +16,7 @@ pub mod multiphase;
 pub mod neighbor;
 pub mod output;
 pub mod particles;
-pub mod preset;
+pub use config::preset;
 pub mod pressure;
 pub mod scene;
 pub mod shifting;

@@ -121,23 +121,7 @@ impl Shifting {
 }
 
 /// How a shifted particle's velocity follows its shift (`shifting.velocity`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ShiftVelocity {
-    /// The particle keeps its velocity: the velocity field moves with the shift.
-    Carry,
-    /// First-order Taylor correction to the new position (`Shifting::velocity_change`).
-    Taylor,
-}
-
-impl ShiftVelocity {
-    pub fn from_name(name: &str) -> ShiftVelocity {
-        if name == "taylor" {
-            ShiftVelocity::Taylor
-        } else {
-            ShiftVelocity::Carry
-        }
-    }
-}
+pub use crate::config::ShiftVelocity;
 
 #[cfg(test)]
 mod tests {

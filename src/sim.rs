@@ -10,7 +10,9 @@ use rayon::prelude::*;
 use crate::checkpoint::Checkpoint;
 use crate::collision::Collision;
 use crate::comm::{Comm, Reduce};
-use crate::config::{axis_names, Case, Face, WallPairDensity, WallSurface};
+use crate::config::{
+    axis_names, Case, Face, FreeSurface, ShiftingModel, TensionModel, WallPairDensity, WallSurface,
+};
 use crate::csf::{surface_energies, Csf};
 use crate::decomp::{Slabs, DUMMY_LOAD};
 use crate::error::SimError;
@@ -126,9 +128,8 @@ impl CaseReport {
             ),
             None => println!("PPE source: {}, gamma = {} at every step", pr.source, pr.gamma),
         }
-        let precond = Preconditioner::from_name(&pr.preconditioner).ok();
-        let bits = match (pr.reproducible, precond) {
-            (true, Some(Preconditioner::Jacobi | Preconditioner::TwoLevelAdditive)) => {
+        let bits = match (pr.reproducible, pr.preconditioner) {
+            (true, Preconditioner::Jacobi | Preconditioner::TwoLevelAdditive) => {
                 "results bit-identical on any number of ranks and threads"
             }
             (true, _) => "results depend on the number of ranks, not of threads",
@@ -144,10 +145,8 @@ impl CaseReport {
             .filter(|f| !f.is_void())
             .map(|f| f.density * f.viscosity)
             .collect();
-        if let (Ok(mean), true) = (
-            ViscosityMean::from_name(&case.physics.viscosity_mean),
-            mus.iter().any(|&m| m != mus[0]),
-        ) {
+        if mus.iter().any(|&m| m != mus[0]) {
+            let mean = case.physics.viscosity_mean;
             println!(
                 "viscosity between fluids: {} mean of the dynamic viscosities; the viscous \
                  limit takes nu = {:.4e} m^2/s (half a neighbourhood across the stiffest pair)",
@@ -156,7 +155,7 @@ impl CaseReport {
             );
             println!(
                 "stress of the viscous term: {}",
-                if case.physics.viscous_stress == "full" {
+                if case.physics.viscous_stress == ViscousStress::Full {
                     "div(mu (grad u + grad u^T)), the transpose term at the interfaces \
                      (physics.viscous_stress = \"full\")"
                 } else {
@@ -216,7 +215,7 @@ impl CaseReport {
             }
         );
         let sh = &case.shifting;
-        if sh.model != "off" {
+        if sh.model != ShiftingModel::Off {
             match sh.dt {
                 Some(t) => println!(
                     "shifting: {}, A = {} at dt = {t:e} s, scaled by dt / {t:e} s (at most 1)",
@@ -229,7 +228,7 @@ impl CaseReport {
             }
             println!(
                 "shifting: velocity {}",
-                if sh.velocity == "taylor" {
+                if sh.velocity == ShiftVelocity::Taylor {
                     "corrected to the new position, du = grad(u) dr (shifting.velocity = \"taylor\")"
                 } else {
                     "carried unchanged (shifting.velocity = \"carry\")"
@@ -544,11 +543,11 @@ impl<const D: usize> Simulation<D> {
         for k in 0..D {
             g[k] = gv[k];
         }
-        let viscosity_mean = ViscosityMean::from_name(&case.physics.viscosity_mean)?;
-        let viscous_stress = ViscousStress::from_name(&case.physics.viscous_stress)?;
+        let viscosity_mean = case.physics.viscosity_mean;
+        let viscous_stress = case.physics.viscous_stress;
         let nu_max = crate::timestep::viscous_nu(&case, viscosity_mean);
         let phases = Phases::from_case(&case);
-        let csf = if case.surface_tension.model == "csf" {
+        let csf = if case.surface_tension.model == TensionModel::Csf {
             // Phases: each liquid, and all gases together.
             let n = case.fluids.len();
             let mut phase = vec![0usize; n];
@@ -598,12 +597,12 @@ impl<const D: usize> Simulation<D> {
                 l0: dp,
                 re,
                 n0: consts.n0,
-                curvature: crate::csf::Curvature::from_name(&case.surface_tension.curvature),
+                curvature: case.surface_tension.curvature,
             })
         } else {
             None
         };
-        let tension = if case.surface_tension.model == "potential" {
+        let tension = if case.surface_tension.model == TensionModel::Potential {
             let own: Vec<f64> = case.fluids.iter().map(|f| f.surface_tension).collect();
             let pair = |a: usize, b: usize| case.pair_tension(a, b);
             PotentialTension::new::<D>(
@@ -623,11 +622,11 @@ impl<const D: usize> Simulation<D> {
             None
         };
         let faces = case.faces()?;
-        let grad = GradientScheme::from_name(&case.pressure.gradient)?;
-        let source = SourceScheme::from_name(&case.pressure.source)?;
-        let laplacian = LaplacianScheme::from_name(&case.pressure.laplacian)?;
+        let grad = case.pressure.gradient;
+        let source = case.pressure.source;
+        let laplacian = case.pressure.laplacian;
         let c_ppe = laplacian.constant::<D>(lattice, &consts, dp, re);
-        let precond = Preconditioner::from_name(&case.pressure.preconditioner)?;
+        let precond = case.pressure.preconditioner;
         let collision = case.collision.enabled.then_some(Collision {
             distance: case.collision.distance * dp,
             restitution: case.collision.restitution,
@@ -654,13 +653,13 @@ impl<const D: usize> Simulation<D> {
             phases,
             tension,
             csf,
-            friction: WallFriction::new(&case)?,
-            shifting: (case.shifting.model == "lind").then_some(Shifting {
+            friction: WallFriction::new(&case.walls, &case.domain, case.particles.spacing)?,
+            shifting: (case.shifting.model == ShiftingModel::Lind).then_some(Shifting {
                 coefficient: case.shifting.coefficient,
                 dp,
                 re,
                 n0: consts.n0,
-                velocity: ShiftVelocity::from_name(&case.shifting.velocity),
+                velocity: case.shifting.velocity,
             }),
             normals: Vec::new(),
             band: Vec::new(),
@@ -727,10 +726,10 @@ impl<const D: usize> Simulation<D> {
                     high: true,
                 }))
         });
-        sim.free_surface = match sim.case.pressure.free_surface.as_str() {
-            "on" => true,
-            "off" => false,
-            _ => !(sim.closed_domain && sim.phases.gas.iter().any(|&g| g)),
+        sim.free_surface = match sim.case.pressure.free_surface {
+            FreeSurface::On => true,
+            FreeSurface::Off => false,
+            FreeSurface::Auto => !(sim.closed_domain && sim.phases.gas.iter().any(|&g| g)),
         };
         if sim.case.walls.pair_density == WallPairDensity::PerPhase {
             sim.per_phase = Some(PerPhase::new(&sim.phases.density, sim.g.as_slice()));

@@ -1,7 +1,7 @@
 //! Adaptive time step: the smallest of the CFL, explicit-viscosity, body-force and
 //! capillary limits, capped by dt_max.
 
-use crate::config::Case;
+use crate::config::{Case, TensionModel};
 use crate::viscosity::ViscosityMean;
 
 #[derive(Debug, Clone, Copy)]
@@ -26,7 +26,7 @@ pub struct DtLimits {
 /// run blows up at dt = 2e-4 s but not at 1e-4 s; the light density gives 5.1e-5 s (x 1.5,
 /// the default factor: 7.7e-5 s).
 pub fn capillary_time(case: &Case) -> f64 {
-    if case.surface_tension.model == "none" {
+    if case.surface_tension.model == TensionModel::None {
         return f64::INFINITY;
     }
     let dp = case.particles.spacing;

@@ -13,44 +13,14 @@
 //! out. It is computed only on particles that have a fluid neighbour of another dynamic
 //! viscosity, so a case of one viscosity runs bit for bit as without it.
 
-use crate::error::CaseError;
 use crate::neighbor::NeighborList;
 use crate::particles::Kind;
 use crate::walls::WallFriction;
 use crate::Vector;
 
-/// The mean of two dynamic viscosities taken for a pair of fluid particles.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ViscosityMean {
-    /// 2 mu_i mu_j / (mu_i + mu_j): the viscosity of two layers in series (stress
-    /// continuous across the interface); a pair with an inviscid side exchanges nothing.
-    Harmonic,
-    /// (mu_i + mu_j) / 2: the linear interpolation of a colour function's viscosity, as
-    /// in level-set and volume-of-fluid codes.
-    Arithmetic,
-}
+pub use crate::config::{ViscosityMean, ViscousStress};
 
 impl ViscosityMean {
-    pub fn from_name(name: &str) -> Result<ViscosityMean, CaseError> {
-        match name {
-            "harmonic" => Ok(ViscosityMean::Harmonic),
-            "arithmetic" => Ok(ViscosityMean::Arithmetic),
-            other => Err(CaseError::Invalid {
-                key: "physics.viscosity_mean".into(),
-                msg: format!(
-                    "unknown viscosity mean \"{other}\"; available: \"harmonic\", \"arithmetic\""
-                ),
-            }),
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            ViscosityMean::Harmonic => "harmonic",
-            ViscosityMean::Arithmetic => "arithmetic",
-        }
-    }
-
     /// The pair's viscosity; mu_i when both are equal, whichever the mean.
     #[inline(always)]
     pub fn of(self, mu_i: f64, mu_j: f64) -> f64 {
@@ -64,30 +34,6 @@ impl ViscosityMean {
                 }
             }
             ViscosityMean::Arithmetic => 0.5 * s,
-        }
-    }
-}
-
-/// Which viscous stress the explicit term carries (`physics.viscous_stress`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ViscousStress {
-    /// div(mu grad u): the Laplacian with the pair viscosities.
-    Laplacian,
-    /// div(mu (grad u + grad u^T)): the Laplacian plus (grad u)^T grad(mu).
-    Full,
-}
-
-impl ViscousStress {
-    pub fn from_name(name: &str) -> Result<ViscousStress, CaseError> {
-        match name {
-            "laplacian" => Ok(ViscousStress::Laplacian),
-            "full" => Ok(ViscousStress::Full),
-            other => Err(CaseError::Invalid {
-                key: "physics.viscous_stress".into(),
-                msg: format!(
-                    "unknown viscous stress \"{other}\"; available: \"laplacian\", \"full\""
-                ),
-            }),
         }
     }
 }
@@ -213,17 +159,12 @@ mod tests {
         for mean in [ViscosityMean::Harmonic, ViscosityMean::Arithmetic] {
             assert_eq!(mean.of(2.5, 2.5), 2.5, "{}", mean.name());
             assert_eq!(mean.of(10.0, 1.0), mean.of(1.0, 10.0), "{}", mean.name());
-            assert_eq!(ViscosityMean::from_name(mean.name()).ok(), Some(mean));
         }
         assert!((ViscosityMean::Harmonic.of(10.0, 1.0) - 20.0 / 11.0).abs() < 1e-15);
         assert_eq!(ViscosityMean::Arithmetic.of(10.0, 1.0), 5.5);
         // An inviscid side: the harmonic pair exchanges nothing, the arithmetic one half.
         assert_eq!(ViscosityMean::Harmonic.of(0.0, 1.0), 0.0);
         assert_eq!(ViscosityMean::Arithmetic.of(0.0, 1.0), 0.5);
-        let e = ViscosityMean::from_name("geometric")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("physics.viscosity_mean"), "{e}");
     }
 
     /// A hex patch [0.3, 0.5]^2 (d_p = 0.01) of Hysing's two fluids meeting across y = 0.4:
@@ -247,7 +188,8 @@ mod tests {
         fn new() -> Patch {
             let case = Case::from_str_with(include_str!("../cases/hysing_2d.toml"), &[])
                 .expect("the Hysing case parses");
-            let walls = WallFriction::<2>::new(&case).expect("walls");
+            let walls = WallFriction::<2>::new(&case.walls, &case.domain, case.particles.spacing)
+                .expect("walls");
             let dp = 0.01;
             let re = 2.1 * dp;
             let consts = LatticeConstants::compute::<2>(Lattice::Hex, dp, re);
@@ -430,9 +372,5 @@ mod tests {
             same > 20 && differ > 20,
             "{same} away from the interface, {differ} at it"
         );
-        assert!(ViscousStress::from_name("symmetric")
-            .unwrap_err()
-            .to_string()
-            .contains("physics.viscous_stress"));
     }
 }

@@ -8,7 +8,7 @@
 //! symmetry plane (Hysing et al. 2009's side walls). A wall particle behind two faces (an
 //! edge or corner of the tank) is no-slip if either face is no-slip.
 
-use crate::config::Case;
+use crate::config::{Domain, Walls};
 use crate::error::CaseError;
 use crate::Vector;
 
@@ -26,7 +26,8 @@ pub struct WallFriction<const D: usize> {
 }
 
 impl<const D: usize> WallFriction<D> {
-    pub fn new(case: &Case) -> Result<Self, CaseError> {
+    /// The walls of `walls` on the faces of `domain`; `spacing`: d_p.
+    pub fn new(walls: &Walls, domain: &Domain, spacing: f64) -> Result<Self, CaseError> {
         let mut w = WallFriction {
             lo: [0.0; D],
             hi: [0.0; D],
@@ -34,21 +35,21 @@ impl<const D: usize> WallFriction<D> {
             walled_hi: [false; D],
             slip_lo: [false; D],
             slip_hi: [false; D],
-            tol: 1e-9 * case.particles.spacing,
+            tol: 1e-9 * spacing,
             any_slip: false,
         };
         for k in 0..D {
-            w.lo[k] = case.domain.lo[k];
-            w.hi[k] = case.domain.hi[k];
+            w.lo[k] = domain.lo[k];
+            w.hi[k] = domain.hi[k];
         }
-        for f in case.faces()? {
+        for f in walls.faces(D)? {
             if f.high {
                 w.walled_hi[f.axis] = true;
             } else {
                 w.walled_lo[f.axis] = true;
             }
         }
-        for f in case.slip_faces()? {
+        for f in walls.slip_faces(D)? {
             w.any_slip = true;
             if f.high {
                 w.slip_hi[f.axis] = true;
@@ -102,9 +103,11 @@ impl<const D: usize> WallFriction<D> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::Case;
 
-    fn case(slip: &str) -> Case {
-        Case::from_str_with(&text(slip), &[]).unwrap()
+    fn friction(slip: &str) -> WallFriction<2> {
+        let c = Case::from_str_with(&text(slip), &[]).unwrap();
+        WallFriction::<2>::new(&c.walls, &c.domain, c.particles.spacing).unwrap()
     }
 
     fn text(slip: &str) -> String {
@@ -139,7 +142,7 @@ dt_max = 1.0e-3
 
     #[test]
     fn slip_faces_keep_only_the_normal_difference() {
-        let w = WallFriction::<2>::new(&case(r#""-x", "+x""#)).unwrap();
+        let w = friction(r#""-x", "+x""#);
         let ui = Vector::<2>::new(0.3, -0.2);
         let zero = Vector::<2>::zeros();
         // Behind the free-slip -x face: only the x component.
@@ -151,7 +154,7 @@ dt_max = 1.0e-3
         // The corner behind -x and -y: no-slip wins.
         let d = w.difference(&Vector::<2>::new(-0.05, -0.05), zero, ui);
         assert_eq!(d, Vector::<2>::new(-0.3, 0.2));
-        let none = WallFriction::<2>::new(&case("")).unwrap();
+        let none = friction("");
         assert!(none.all_no_slip());
         let d = none.difference(&Vector::<2>::new(-0.05, 0.4), zero, ui);
         assert_eq!(d, Vector::<2>::new(-0.3, 0.2));

@@ -4,31 +4,42 @@
 //! each preset's settings, with its measured cost and error, is in docs/tradeoff.md
 //! (scripts/tradeoff).
 
-use crate::config::apply_set;
+use serde::Deserialize;
+
+use super::{apply_set, Case};
 use crate::error::CaseError;
 
-/// The presets: name and (dotted key, TOML value) pairs. Chosen from the runs of
+choice! {
+    /// `preset`: a named set of scheme settings (`PRESETS`).
+    pub enum Preset {
+        Fast = "fast",
+        Balanced = "balanced",
+        Accurate = "accurate",
+    }
+}
+
+/// The presets: (preset, (dotted key, TOML value) pairs). Chosen from the runs of
 /// scripts/tradeoff (docs/tradeoff.md): a looser CG tolerance and f64 sums cut the wall time
 /// by 18-44% each at errors within the run-to-run spread; a tighter tolerance buys
 /// nothing measurable by itself; particle shifting is the one scheme option that moves a
 /// rising bubble's error beyond the spread.
-pub const PRESETS: [(&str, &[(&str, &str)]); 3] = [
+pub const PRESETS: [(Preset, &[(&str, &str)]); 3] = [
     (
-        "fast",
+        Preset::Fast,
         &[
             ("pressure.tolerance", "1e-5"),
             ("pressure.reproducible", "false"),
         ],
     ),
     (
-        "balanced",
+        Preset::Balanced,
         &[
             ("pressure.tolerance", "1e-8"),
             ("pressure.reproducible", "true"),
         ],
     ),
     (
-        "accurate",
+        Preset::Accurate,
         &[
             ("pressure.tolerance", "1e-10"),
             ("pressure.reproducible", "true"),
@@ -37,23 +48,13 @@ pub const PRESETS: [(&str, &[(&str, &str)]); 3] = [
     ),
 ];
 
-/// The settings of preset `name`.
-pub fn settings(name: &str) -> Result<&'static [(&'static str, &'static str)], CaseError> {
+/// The settings of `preset`.
+pub fn settings(preset: Preset) -> &'static [(&'static str, &'static str)] {
     PRESETS
         .iter()
-        .find(|(n, _)| *n == name)
+        .find(|(p, _)| *p == preset)
         .map(|(_, s)| *s)
-        .ok_or_else(|| CaseError::Invalid {
-            key: "preset".into(),
-            msg: format!(
-                "must be one of {}, got \"{name}\"",
-                PRESETS
-                    .iter()
-                    .map(|(n, _)| format!("\"{n}\""))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
-        })
+        .unwrap_or_default()
 }
 
 /// Whether the dotted `path` is present in `root` (list elements by index).
@@ -75,13 +76,11 @@ fn has_path(root: &toml::Value, path: &str) -> bool {
 
 /// The value in effect of each key of the case's preset, and whether it is the preset's
 /// (false: the case sets its own).
-pub fn effective(case: &crate::config::Case) -> Vec<(String, String, bool)> {
-    let Some(name) = &case.preset else {
+pub fn effective(case: &Case) -> Vec<(String, String, bool)> {
+    let Some(preset) = case.preset else {
         return Vec::new();
     };
-    let Ok(list) = settings(name) else {
-        return Vec::new();
-    };
+    let list = settings(preset);
     let root = case
         .to_toml()
         .ok()
@@ -109,9 +108,9 @@ pub fn effective(case: &crate::config::Case) -> Vec<(String, String, bool)> {
 
 /// Fills the keys of the case's preset (if any) that `root` does not have.
 pub fn apply(root: &mut toml::Value) -> Result<(), CaseError> {
-    let name = match root.get("preset") {
+    let value = match root.get("preset") {
         None => return Ok(()),
-        Some(toml::Value::String(s)) => s.clone(),
+        Some(v @ toml::Value::String(_)) => v,
         Some(other) => {
             return Err(CaseError::Invalid {
                 key: "preset".into(),
@@ -121,7 +120,12 @@ pub fn apply(root: &mut toml::Value) -> Result<(), CaseError> {
             })
         }
     };
-    for (key, value) in settings(&name)? {
+    // The error of a lone value names no key: this one is `preset`.
+    let preset = Preset::deserialize(value.clone()).map_err(|e| CaseError::Invalid {
+        key: "preset".into(),
+        msg: e.to_string().trim_end().to_string(),
+    })?;
+    for (key, value) in settings(preset) {
         if !has_path(root, key) {
             apply_set(root, &format!("{key}={value}"))?;
         }
@@ -161,7 +165,7 @@ mod tests {
         let mut r = root("preset = \"quick\"\n");
         let e = apply(&mut r).unwrap_err().to_string();
         assert!(
-            e.contains("must be one of \"fast\", \"balanced\", \"accurate\", got \"quick\""),
+            e.contains("`preset` unknown variant `quick`, expected one of `fast`, `balanced`, `accurate`"),
             "{e}"
         );
         let mut r = root("preset = 3\n");

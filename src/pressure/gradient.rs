@@ -13,33 +13,13 @@
 //! free-surface particles themselves (see `PressureGradient::velocity_change`).
 
 use super::ppe::{PerPhase, NO_CLASS};
-use crate::error::CaseError;
 use crate::neighbor::NeighborList;
 use crate::particles::Kind;
 use crate::Vector;
 
 type Matrix<const D: usize> = nalgebra::SMatrix<f64, D, D>;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum GradientScheme {
-    Pmin,
-    Consistent,
-}
-
-impl GradientScheme {
-    pub fn from_name(name: &str) -> Result<GradientScheme, CaseError> {
-        match name {
-            "pmin" => Ok(GradientScheme::Pmin),
-            "consistent" => Ok(GradientScheme::Consistent),
-            other => Err(CaseError::Invalid {
-                key: "pressure.gradient".into(),
-                msg: format!(
-                    "unknown pressure gradient \"{other}\"; available: \"pmin\", \"consistent\""
-                ),
-            }),
-        }
-    }
-}
+pub use crate::config::GradientScheme;
 
 /// The pressure-gradient model of one step.
 #[derive(Debug, Clone, Copy)]

@@ -15,37 +15,12 @@
 //!   weight r_e / r^3 with the calibrated C there too (a consistent Laplacian on the lattice,
 //!   not a published 3D model).
 
-use crate::error::CaseError;
 use crate::kernel::weight;
 use crate::lattice::{Lattice, LatticeConstants};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LaplacianScheme {
-    Standard,
-    HigherOrder,
-}
+pub use crate::config::LaplacianScheme;
 
 impl LaplacianScheme {
-    pub fn from_name(name: &str) -> Result<LaplacianScheme, CaseError> {
-        match name {
-            "standard" => Ok(LaplacianScheme::Standard),
-            "higher_order" => Ok(LaplacianScheme::HigherOrder),
-            other => Err(CaseError::Invalid {
-                key: "pressure.laplacian".into(),
-                msg: format!(
-                    "unknown Laplacian \"{other}\"; available: \"standard\", \"higher_order\""
-                ),
-            }),
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            LaplacianScheme::Standard => "standard",
-            LaplacianScheme::HigherOrder => "higher_order",
-        }
-    }
-
     /// Pair weight K of a pair within r_e whose MPS weight is w = r_e / r - 1 (so that
     /// r_e / r = 1 + w); dimensionless: the higher-order K is r_e^2 times r_e / r^3, and C
     /// absorbs the scale.
@@ -146,13 +121,5 @@ mod tests {
                 assert!(smooth < 0.03, "{s:?} {l:?}: smooth-field error {smooth}");
             }
         }
-    }
-
-    #[test]
-    fn unknown_laplacian_is_refused_with_the_choices() {
-        let e = LaplacianScheme::from_name("fancy")
-            .err()
-            .map(|e| e.to_string());
-        assert!(e.is_some_and(|m| m.contains("\"standard\", \"higher_order\"")));
     }
 }

@@ -23,29 +23,9 @@ pub use precond::Preconditioner;
 
 use rayon::prelude::*;
 
-use crate::error::CaseError;
-
-/// Source term of the pressure Poisson equation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SourceScheme {
-    /// Tanaka & Masunaga (2010): (1 - gamma) div(u*) / dt - gamma / dt^2 (n* / n0 - 1).
-    Mixed,
-    /// Koshizuka & Oka (1996) number density only, relaxed: -gamma / dt^2 (n* / n0 - 1).
-    Pnd,
-}
+pub use crate::config::SourceScheme;
 
 impl SourceScheme {
-    pub fn from_name(name: &str) -> Result<SourceScheme, CaseError> {
-        match name {
-            "mixed" => Ok(SourceScheme::Mixed),
-            "pnd" => Ok(SourceScheme::Pnd),
-            other => Err(CaseError::Invalid {
-                key: "pressure.source".into(),
-                msg: format!("unknown PPE source \"{other}\"; available: \"mixed\", \"pnd\""),
-            }),
-        }
-    }
-
     /// (divergence weight, number-density weight) for the given gamma.
     pub fn weights(self, gamma: f64) -> (f64, f64) {
         match self {

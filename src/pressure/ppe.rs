@@ -241,7 +241,7 @@ pub const NO_CLASS: u8 = u8::MAX;
 
 /// The most density classes `walls.pair_density = "per_phase"` supports: a wall's extra
 /// classes travel as the bits above the low byte of one u64 (`PerPhase::code`).
-pub const MAX_CLASSES: usize = 56;
+pub use crate::config::MAX_CLASSES;
 
 /// One pressure unknown per wall particle and per density class of the fluids beside it
 /// (`walls.pair_density = "per_phase"`). Fluids of equal density form one class. A wall's

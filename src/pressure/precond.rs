@@ -23,37 +23,13 @@ use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 use rayon::prelude::*;
 
 use super::ppe::CsrMatrix;
-use crate::error::CaseError;
 
 /// Rows per SSOR block.
 pub const SSOR_BLOCK: usize = 4096;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Preconditioner {
-    /// z = D^-1 r.
-    Jacobi,
-    /// Block symmetric Gauss-Seidel.
-    Ssor,
-    /// Jacobi smoothing around a coarse solve on aggregates.
-    TwoLevel,
-    /// Jacobi plus the coarse solve on aggregates.
-    TwoLevelAdditive,
-}
+pub use crate::config::Preconditioner;
 
 impl Preconditioner {
-    pub fn from_name(name: &str) -> Result<Preconditioner, CaseError> {
-        match name {
-            "jacobi" => Ok(Preconditioner::Jacobi),
-            "ssor" => Ok(Preconditioner::Ssor),
-            "two_level" => Ok(Preconditioner::TwoLevel),
-            "two_level_additive" => Ok(Preconditioner::TwoLevelAdditive),
-            other => Err(CaseError::Invalid {
-                key: "pressure.preconditioner".into(),
-                msg: format!("unknown preconditioner \"{other}\"; available: \"jacobi\", \"ssor\", \"two_level\", \"two_level_additive\""),
-            }),
-        }
-    }
-
     /// Prepares the preconditioner for matrix `a` (SSOR: the in-block lower and upper
     /// triangles, split once per solve so that each sweep reads only its half).
     /// `n_ext`: the length of a vector with the matrix's ghost columns.
