@@ -77,7 +77,7 @@ fn every_bad_case_fixture_fails_with_its_exact_message_and_writes_nothing() {
         (
             "unknown_lattice",
             true,
-            "invalid case: `particles.lattice` \"triangular\" is not a 2D lattice; use \"square\" or \"hex\"",
+            "case file is not valid: unknown variant `triangular`, expected one of `auto`, `square`, `hex`, `cubic`, `hcp`\nin `particles.lattice`\n",
         ),
         (
             "no_particles",
@@ -156,4 +156,76 @@ fn a_missing_case_file_is_a_clear_error() {
         )
     );
     assert!(!out.exists());
+}
+
+/// Runs `mpsflow check CASE [--set S]...`; returns (exit code, stderr).
+fn check(case: &Path, sets: &[&str]) -> (Option<i32>, String) {
+    let mut c = Command::new(bin());
+    c.arg("check").arg(case);
+    for s in sets {
+        c.arg("--set").arg(s);
+    }
+    let o = c.output().expect("cannot start mpsflow");
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// A bad name of a choice key fails when the case is read, naming the key and every valid
+/// name (none falls back to a default).
+#[test]
+fn a_bad_choice_name_names_the_key_and_the_valid_names() {
+    let case = root().join("cases/hydrostatic_2d.toml");
+    let cases = [
+        (
+            "shifting.velocity=\"interpolate\"",
+            "unknown variant `interpolate`, expected `carry` or `taylor`\nin `shifting.velocity`\n",
+        ),
+        (
+            "surface_tension.curvature=\"exact\"",
+            "unknown variant `exact`, expected `corrected` or `morris`\nin `surface_tension.curvature`\n",
+        ),
+        (
+            "pressure.preconditioner=\"ilu\"",
+            "unknown variant `ilu`, expected one of `jacobi`, `ssor`, `two_level`, `two_level_additive`\nin `pressure.preconditioner`\n",
+        ),
+        (
+            "shifting.model=\"fick\"",
+            "unknown variant `fick`, expected `off` or `lind`\nin `shifting.model`\n",
+        ),
+    ];
+    for (set, msg) in cases {
+        let (code, stderr) = check(&case, &[set]);
+        assert_eq!(code, Some(1), "--set {set}: exit code\n{stderr}");
+        let want = format!(
+            "Error: in case {}: case file is not valid: {msg}\n",
+            case.display()
+        );
+        assert_eq!(stderr, want, "--set {set}");
+    }
+    let (code, stderr) = check(&case, &["preset=\"quick\""]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains(
+            "`preset` unknown variant `quick`, expected one of `fast`, `balanced`, `accurate`"
+        ),
+        "{stderr}"
+    );
+}
+
+/// Every case under cases/ passes `mpsflow check`.
+#[test]
+fn every_case_in_cases_passes_check() {
+    let mut cases: Vec<_> = std::fs::read_dir(root().join("cases"))
+        .expect("cases/")
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    cases.sort();
+    assert!(cases.len() > 10, "{cases:?}");
+    for case in cases {
+        let (code, stderr) = check(&case, &[]);
+        assert_eq!(code, Some(0), "{}:\n{stderr}", case.display());
+    }
 }

@@ -37,7 +37,11 @@ fn impossible_values_name_the_key() {
         ),
         ("region.0.fluid=\"oil\"", "unknown fluid \"oil\""),
         ("region.0.lo=[1.0,1.0]", "box needs lo < hi"),
-        ("walls.faces=[\"-q\"]", "unknown face \"-q\""),
+        (
+            "walls.faces=[\"-q\"]",
+            "unknown variant `-q`, expected one of `-x`, `+x`, `-y`, `+y`, `-z`, `+z`\nin `walls.faces`",
+        ),
+        ("walls.faces=[\"-z\"]", "unknown face \"-z\" for a 2D case"),
         ("particles.lattice=\"hcp\"", "\"hcp\" is not a 2D lattice"),
         ("dim=4", "`dim` must be 2 or 3"),
         ("time.cfl=2.0", "`time.cfl` must be <= 1"),
@@ -52,15 +56,19 @@ fn impossible_values_name_the_key() {
         ),
         (
             "physics.viscosity_mean=\"geometric\"",
-            "unknown viscosity mean \"geometric\"",
+            "unknown variant `geometric`, expected `harmonic` or `arithmetic`\nin `physics.viscosity_mean`",
         ),
         (
             "physics.viscous_stress=\"symmetric\"",
-            "unknown viscous stress \"symmetric\"; available: \"laplacian\", \"full\"",
+            "unknown variant `symmetric`, expected `laplacian` or `full`\nin `physics.viscous_stress`",
         ),
         (
             "shifting.velocity=\"interpolate\"",
-            "`shifting.velocity` unknown rule \"interpolate\"",
+            "unknown variant `interpolate`, expected `carry` or `taylor`\nin `shifting.velocity`",
+        ),
+        (
+            "surface_tension.curvature=\"exact\"",
+            "unknown variant `exact`, expected `corrected` or `morris`\nin `surface_tension.curvature`",
         ),
     ];
     for (set, want) in cases {

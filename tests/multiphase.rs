@@ -53,7 +53,7 @@ fn bad_fluids_and_interfaces_are_clear_errors() {
         ),
         (
             &["surface_tension.model=\"magic\""],
-            "unknown model \"magic\"",
+            "unknown variant `magic`, expected one of `csf`, `potential`, `none`\nin `surface_tension.model`",
         ),
     ];
     for (sets, msg) in cases {

@@ -356,3 +356,132 @@ pub fn apply_set(root: &mut toml::Value, set: &str) -> Result<(), CaseError> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The case file's spelling of each choice is its `name()`, both ways.
+    fn spells<T>(all: &[T])
+    where
+        T: Copy + PartialEq + std::fmt::Debug + std::fmt::Display + Serialize,
+        T: for<'de> Deserialize<'de>,
+    {
+        for &c in all {
+            let v = toml::Value::try_from(c).ok();
+            assert_eq!(v, Some(toml::Value::String(c.to_string())), "{c:?}");
+            let back = v.and_then(|v| T::deserialize(v).ok());
+            assert_eq!(back, Some(c), "{c:?}");
+        }
+    }
+
+    #[test]
+    fn every_choice_is_spelled_as_its_name() {
+        spells(LatticeName::ALL);
+        spells(ViscosityMean::ALL);
+        spells(ViscousStress::ALL);
+        spells(TensionModel::ALL);
+        spells(Curvature::ALL);
+        spells(ShapeKind::ALL);
+        spells(Preconditioner::ALL);
+        spells(GradientScheme::ALL);
+        spells(SourceScheme::ALL);
+        spells(LaplacianScheme::ALL);
+        spells(FreeSurface::ALL);
+        spells(ShiftingModel::ALL);
+        spells(ShiftVelocity::ALL);
+        spells(Preset::ALL);
+        let faces = [
+            FaceName::LoX,
+            FaceName::HiX,
+            FaceName::LoY,
+            FaceName::HiY,
+            FaceName::LoZ,
+            FaceName::HiZ,
+        ];
+        spells(&faces);
+    }
+
+    fn base() -> String {
+        std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/hydrostatic_2d.toml"),
+        )
+        .unwrap_or_default()
+    }
+
+    /// A bad name of a choice key fails at parse time, naming the key and the valid names;
+    /// none falls back to a default.
+    #[test]
+    fn a_bad_choice_name_names_the_key_and_the_choices() {
+        let cases = [
+            (
+                "shifting.velocity=\"interpolate\"",
+                "unknown variant `interpolate`, expected `carry` or `taylor`\nin `shifting.velocity`",
+            ),
+            (
+                "surface_tension.curvature=\"exact\"",
+                "unknown variant `exact`, expected `corrected` or `morris`\nin `surface_tension.curvature`",
+            ),
+            (
+                "pressure.free_surface=\"maybe\"",
+                "unknown variant `maybe`, expected one of `auto`, `on`, `off`\nin `pressure.free_surface`",
+            ),
+            (
+                "pressure.laplacian=\"fancy\"",
+                "unknown variant `fancy`, expected `standard` or `higher_order`\nin `pressure.laplacian`",
+            ),
+            (
+                "region.0.shape=\"cone\"",
+                "unknown variant `cone`, expected one of `box`, `sphere`, `ellipsoid`, `cylinder`, `half_space`\nin `region.shape`",
+            ),
+            (
+                "walls.slip=[\"+w\"]",
+                "unknown variant `+w`, expected one of `-x`, `+x`, `-y`, `+y`, `-z`, `+z`\nin `walls.slip`",
+            ),
+            (
+                "preset=\"quick\"",
+                "`preset` unknown variant `quick`, expected one of `fast`, `balanced`, `accurate`",
+            ),
+            ("preset=3", "`preset` must be a string"),
+            (
+                "particles.lattice=\"cubic\"",
+                "`particles.lattice` \"cubic\" is not a 2D lattice; use \"square\" or \"hex\"",
+            ),
+        ];
+        for (set, want) in cases {
+            let e = Case::from_str_with(&base(), &[set.to_string()])
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default();
+            assert!(
+                e.contains(want),
+                "--set {set}: got \"{e}\", want \"{want}\""
+            );
+        }
+    }
+
+    /// Every case file reads back from its `to_toml` (checkpoints and `case.toml` store it)
+    /// to the same TOML.
+    #[test]
+    fn every_case_round_trips_through_to_toml() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+        let mut n = 0;
+        for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.extension().is_none_or(|x| x != "toml") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&p).unwrap_or_default();
+            let once = Case::from_str_with(&text, &[]).and_then(|c| c.to_toml());
+            let twice = once
+                .as_ref()
+                .map_err(|e| e.to_string())
+                .and_then(|t| Case::from_str_with(t, &[]).map_err(|e| e.to_string()))
+                .and_then(|c| c.to_toml().map_err(|e| e.to_string()));
+            assert!(once.is_ok(), "{}: {:?}", p.display(), once.err());
+            assert_eq!(once.ok(), twice.ok(), "{}", p.display());
+            n += 1;
+        }
+        assert!(n > 10);
+    }
+}

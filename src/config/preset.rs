@@ -165,7 +165,9 @@ mod tests {
         let mut r = root("preset = \"quick\"\n");
         let e = apply(&mut r).unwrap_err().to_string();
         assert!(
-            e.contains("`preset` unknown variant `quick`, expected one of `fast`, `balanced`, `accurate`"),
+            e.contains(
+                "`preset` unknown variant `quick`, expected one of `fast`, `balanced`, `accurate`"
+            ),
             "{e}"
         );
         let mut r = root("preset = 3\n");
