@@ -4,70 +4,10 @@
 use crate::kernel::weight;
 use crate::Vector;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Lattice {
-    /// 2D square.
-    Square,
-    /// 2D hexagonal (triangular), rows along x, row spacing sqrt(3)/2 d_p in y.
-    Hex,
-    /// 3D simple cubic.
-    Cubic,
-    /// 3D hexagonal close-packed, ABAB layers along z, layer spacing sqrt(2/3) d_p.
-    Hcp,
-}
+/// The lattice of a case (`particles.lattice`; its geometry in `config::particles`).
+pub use crate::config::Lattice;
 
 impl Lattice {
-    pub fn name(self) -> &'static str {
-        match self {
-            Lattice::Square => "square",
-            Lattice::Hex => "hex",
-            Lattice::Cubic => "cubic",
-            Lattice::Hcp => "hcp",
-        }
-    }
-
-    pub fn dim(self) -> usize {
-        match self {
-            Lattice::Square | Lattice::Hex => 2,
-            Lattice::Cubic | Lattice::Hcp => 3,
-        }
-    }
-
-    /// Volume (area in 2D) per lattice site, in units of d_p^dim.
-    pub fn volume_factor(self) -> f64 {
-        match self {
-            Lattice::Square | Lattice::Cubic => 1.0,
-            Lattice::Hex => 3f64.sqrt() / 2.0,
-            Lattice::Hcp => 1.0 / 2f64.sqrt(),
-        }
-    }
-
-    /// Site spacing along each axis, in units of d_p (the index step of `site`).
-    fn steps(self) -> [f64; 3] {
-        match self {
-            Lattice::Square | Lattice::Cubic => [1.0, 1.0, 1.0],
-            Lattice::Hex => [1.0, 3f64.sqrt() / 2.0, 1.0],
-            Lattice::Hcp => [1.0, 3f64.sqrt() / 2.0, (2.0f64 / 3.0).sqrt()],
-        }
-    }
-
-    /// Spacing of the lattice's layers along `axis`, in units of d_p.
-    pub fn step(self, axis: usize) -> f64 {
-        self.steps()[axis]
-    }
-
-    /// The lattice repeats itself after this many d_p along `axis` (a periodic domain's
-    /// length must be a whole number of periods).
-    pub fn period(self, axis: usize) -> f64 {
-        let s = self.steps();
-        match (self, axis) {
-            (Lattice::Square | Lattice::Cubic, _) => 1.0,
-            (_, 0) => 1.0,
-            // Rows alternate in x (hex, HCP) and layers alternate A/B (HCP).
-            (_, k) => 2.0 * s[k],
-        }
-    }
-
     /// Position of site `idx` (in units of d_p, relative to the lattice origin). Index 0 on
     /// every axis sits half a step inside the origin, so a box from the origin is filled
     /// symmetrically.

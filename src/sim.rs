@@ -151,7 +151,7 @@ impl CaseReport {
                 "viscosity between fluids: {} mean of the dynamic viscosities; the viscous \
                  limit takes nu = {:.4e} m^2/s (half a neighbourhood across the stiffest pair)",
                 mean.name(),
-                crate::timestep::viscous_nu(case, mean)
+                crate::timestep::viscous_nu(&case.fluids, mean)
             );
             println!(
                 "stress of the viscous term: {}",
@@ -545,7 +545,7 @@ impl<const D: usize> Simulation<D> {
         }
         let viscosity_mean = case.physics.viscosity_mean;
         let viscous_stress = case.physics.viscous_stress;
-        let nu_max = crate::timestep::viscous_nu(&case, viscosity_mean);
+        let nu_max = crate::timestep::viscous_nu(&case.fluids, viscosity_mean);
         let phases = Phases::from_case(&case);
         let csf = if case.surface_tension.model == TensionModel::Csf {
             // Phases: each liquid, and all gases together.
@@ -942,7 +942,14 @@ impl<const D: usize> Simulation<D> {
             counts: scene_counts,
             lattice: self.lattice,
             consts: self.consts,
-            limits: DtLimits::new(&self.case, 0.0, self.nu_max, self.g.norm()),
+            limits: DtLimits::new(
+                &self.case.time,
+                self.case.particles.spacing,
+                crate::timestep::capillary_time(&self.case),
+                0.0,
+                self.nu_max,
+                self.g.norm(),
+            ),
             memory_bytes: (bytes_per_particle::<D>(nb) * n as f64) as usize,
             fluid_names: self
                 .case
@@ -1086,7 +1093,14 @@ impl<const D: usize> Simulation<D> {
     /// The time step for the next step, and its limits.
     pub fn limits(&self, comm: &Comm) -> DtLimits {
         let u_max = comm.max(self.fluid_max_speed());
-        DtLimits::new(&self.case, u_max, self.nu_max, self.g.norm())
+        DtLimits::new(
+            &self.case.time,
+            self.case.particles.spacing,
+            crate::timestep::capillary_time(&self.case),
+            u_max,
+            self.nu_max,
+            self.g.norm(),
+        )
     }
 
     /// Advances one step of length dt.

@@ -1,7 +1,7 @@
 //! Adaptive time step: the smallest of the CFL, explicit-viscosity, body-force and
 //! capillary limits, capped by dt_max.
 
-use crate::config::{Case, TensionModel};
+use crate::config::{Case, Fluid, TensionModel, TimeCfg};
 use crate::viscosity::ViscosityMean;
 
 #[derive(Debug, Clone, Copy)]
@@ -57,8 +57,8 @@ pub fn capillary_time(case: &Case) -> f64 {
 /// dynamic viscosity over their own density: in the Hysing bubble (mu 10 / 1, rho 1000 /
 /// 100) mu_ab / rho_bubble = 0.055 m^2/s against its nu = 0.01. Under the harmonic mean
 /// mu_ab < 2 min(mu_a, mu_b), so the figure is below 1.5 nu_a.
-pub fn viscous_nu(case: &Case, mean: ViscosityMean) -> f64 {
-    let f: Vec<_> = case.fluids.iter().filter(|f| !f.is_void()).collect();
+pub fn viscous_nu(fluids: &[Fluid], mean: ViscosityMean) -> f64 {
+    let f: Vec<_> = fluids.iter().filter(|f| !f.is_void()).collect();
     let mut nu = 0.0f64;
     for a in &f {
         nu = nu.max(a.viscosity);
@@ -72,9 +72,16 @@ pub fn viscous_nu(case: &Case, mean: ViscosityMean) -> f64 {
 }
 
 impl DtLimits {
-    pub fn new(case: &Case, u_max: f64, nu_max: f64, g_norm: f64) -> DtLimits {
-        let dp = case.particles.spacing;
-        let t = &case.time;
+    /// The limits of `[time]` at spacing `dp`, with the case's `capillary_time`, the fastest
+    /// particle's speed `u_max`, the viscous limit's `nu_max` (`viscous_nu`) and |g|.
+    pub fn new(
+        t: &TimeCfg,
+        dp: f64,
+        capillary_time: f64,
+        u_max: f64,
+        nu_max: f64,
+        g_norm: f64,
+    ) -> DtLimits {
         let inf = f64::INFINITY;
         DtLimits {
             cfl: if u_max > 0.0 { t.cfl * dp / u_max } else { inf },
@@ -88,7 +95,7 @@ impl DtLimits {
             } else {
                 inf
             },
-            capillary: t.capillary * capillary_time(case),
+            capillary: t.capillary * capillary_time,
             dt_max: t.dt_max,
         }
     }
@@ -127,9 +134,9 @@ mod tests {
         let case = Case::from_str_with(include_str!("../cases/hysing_2d.toml"), &[])
             .expect("the Hysing case parses");
         // mu 10 / 1, rho 1000 / 100, nu 0.01 for both: the bubble's particles set the figure.
-        let a = viscous_nu(&case, ViscosityMean::Arithmetic);
+        let a = viscous_nu(&case.fluids, ViscosityMean::Arithmetic);
         assert!((a - 0.5 * (0.01 + 5.5 / 100.0)).abs() < 1e-15, "{a}");
-        let h = viscous_nu(&case, ViscosityMean::Harmonic);
+        let h = viscous_nu(&case.fluids, ViscosityMean::Harmonic);
         assert!(
             (h - 0.5 * (0.01 + 20.0 / 11.0 / 100.0)).abs() < 1e-15,
             "{h}"
@@ -139,7 +146,7 @@ mod tests {
         let one = Case::from_str_with(include_str!("../cases/dam_break_2d.toml"), &[])
             .expect("the dam break parses");
         for mean in [ViscosityMean::Harmonic, ViscosityMean::Arithmetic] {
-            assert_eq!(viscous_nu(&one, mean), one.fluids[0].viscosity);
+            assert_eq!(viscous_nu(&one.fluids, mean), one.fluids[0].viscosity);
         }
     }
 }

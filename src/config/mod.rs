@@ -12,7 +12,6 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 use crate::error::CaseError;
-use crate::lattice::Lattice;
 
 /// A choice key's enum: its variants' names are the case file's spellings (snake_case), and
 /// `name()` / `Display` give them back.
@@ -71,7 +70,7 @@ pub use domain::Domain;
 pub use fluid::{Fluid, GasKind, Interface};
 pub use output::OutputCfg;
 pub use parallel::ParallelCfg;
-pub use particles::{LatticeName, ParticlesCfg};
+pub use particles::{Lattice, LatticeName, ParticlesCfg};
 pub use physics::{Physics, ViscosityMean, ViscousStress};
 pub use preset::Preset;
 pub use pressure::{

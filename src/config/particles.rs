@@ -3,7 +3,6 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::CaseError;
-use crate::lattice::Lattice;
 
 choice! {
     /// `particles.lattice`: the initial lattice; "auto" picks the close-packed lattice of the
@@ -20,6 +19,73 @@ choice! {
         Cubic = "cubic",
         /// 3D hexagonal close-packed.
         Hcp = "hcp",
+    }
+}
+
+/// A resolved lattice: its name and the geometry the case's rules need (the sites and the
+/// lattice constants are in `lattice.rs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lattice {
+    /// 2D square.
+    Square,
+    /// 2D hexagonal (triangular), rows along x, row spacing sqrt(3)/2 d_p in y.
+    Hex,
+    /// 3D simple cubic.
+    Cubic,
+    /// 3D hexagonal close-packed, ABAB layers along z, layer spacing sqrt(2/3) d_p.
+    Hcp,
+}
+
+impl Lattice {
+    pub fn name(self) -> &'static str {
+        match self {
+            Lattice::Square => "square",
+            Lattice::Hex => "hex",
+            Lattice::Cubic => "cubic",
+            Lattice::Hcp => "hcp",
+        }
+    }
+
+    pub fn dim(self) -> usize {
+        match self {
+            Lattice::Square | Lattice::Hex => 2,
+            Lattice::Cubic | Lattice::Hcp => 3,
+        }
+    }
+
+    /// Volume (area in 2D) per lattice site, in units of d_p^dim.
+    pub fn volume_factor(self) -> f64 {
+        match self {
+            Lattice::Square | Lattice::Cubic => 1.0,
+            Lattice::Hex => 3f64.sqrt() / 2.0,
+            Lattice::Hcp => 1.0 / 2f64.sqrt(),
+        }
+    }
+
+    /// Site spacing along each axis, in units of d_p (the index step of `site`).
+    pub(crate) fn steps(self) -> [f64; 3] {
+        match self {
+            Lattice::Square | Lattice::Cubic => [1.0, 1.0, 1.0],
+            Lattice::Hex => [1.0, 3f64.sqrt() / 2.0, 1.0],
+            Lattice::Hcp => [1.0, 3f64.sqrt() / 2.0, (2.0f64 / 3.0).sqrt()],
+        }
+    }
+
+    /// Spacing of the lattice's layers along `axis`, in units of d_p.
+    pub fn step(self, axis: usize) -> f64 {
+        self.steps()[axis]
+    }
+
+    /// The lattice repeats itself after this many d_p along `axis` (a periodic domain's
+    /// length must be a whole number of periods).
+    pub fn period(self, axis: usize) -> f64 {
+        let s = self.steps();
+        match (self, axis) {
+            (Lattice::Square | Lattice::Cubic, _) => 1.0,
+            (_, 0) => 1.0,
+            // Rows alternate in x (hex, HCP) and layers alternate A/B (HCP).
+            (_, k) => 2.0 * s[k],
+        }
     }
 }
 
