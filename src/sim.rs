@@ -2374,11 +2374,7 @@ impl<const D: usize> Simulation<D> {
         agree(comm, r)?;
         let end = self.case.time.end;
         let interval = self.case.output.interval;
-        let dt_min = self
-            .case
-            .time
-            .dt_min
-            .unwrap_or(self.case.time.dt_max * 1e-4);
+        let dt_min = self.case.time.dt_min();
         let mut next_out = interval;
         let ckpt_interval = self.case.output.checkpoint_interval;
         let mut next_ckpt = ckpt_interval;

@@ -49,6 +49,12 @@ fn default_capillary() -> f64 {
 }
 
 impl TimeCfg {
+    /// The time step below which the run stops as unstable [s] (`dt_min`, default
+    /// dt_max * 1e-4).
+    pub fn dt_min(&self) -> f64 {
+        self.dt_min.unwrap_or(self.dt_max * 1e-4)
+    }
+
     pub fn validate(&self) -> Result<(), CaseError> {
         let inv = |key: &str, msg: String| CaseError::Invalid {
             key: format!("time.{key}"),
