@@ -210,7 +210,14 @@ impl<const D: usize> Simulation<D> {
     /// The time step for the next step, and its limits.
     pub fn limits(&self, comm: &Comm) -> DtLimits {
         let u_max = comm.max(self.state.fluid_max_speed());
-        DtLimits::new(&self.case, u_max, self.models.nu_max, self.models.g.norm())
+        DtLimits::new(
+            &self.case.time,
+            self.case.particles.spacing,
+            crate::timestep::capillary_time(&self.case),
+            u_max,
+            self.models.nu_max,
+            self.models.g.norm(),
+        )
     }
 
     /// Sorts the owned particles, builds the ghost layer and searches the neighbours (the

@@ -3,13 +3,12 @@
 use super::Simulation;
 
 use crate::comm::{Comm, Reduce};
-use crate::config::{Case, WallPairDensity};
+use crate::config::{Case, ShiftVelocity, ShiftingModel, ViscousStress, WallPairDensity};
 use crate::lattice::{Lattice, LatticeConstants};
 use crate::particles::Particles;
 use crate::pressure::{LaplacianScheme, Preconditioner};
 use crate::scene::SceneCounts;
 use crate::timestep::DtLimits;
-use crate::viscosity::ViscosityMean;
 
 /// What `mpsflow check` reports, and the start-up banner of a run.
 #[derive(Debug, Clone)]
@@ -84,9 +83,8 @@ impl CaseReport {
             ),
             None => println!("PPE source: {}, gamma = {} at every step", pr.source, pr.gamma),
         }
-        let precond = Preconditioner::from_name(&pr.preconditioner).ok();
-        let bits = match (pr.reproducible, precond) {
-            (true, Some(Preconditioner::Jacobi | Preconditioner::TwoLevelAdditive)) => {
+        let bits = match (pr.reproducible, pr.preconditioner) {
+            (true, Preconditioner::Jacobi | Preconditioner::TwoLevelAdditive) => {
                 "results bit-identical on any number of ranks and threads"
             }
             (true, _) => "results depend on the number of ranks, not of threads",
@@ -102,19 +100,17 @@ impl CaseReport {
             .filter(|f| !f.is_void())
             .map(|f| f.density * f.viscosity)
             .collect();
-        if let (Ok(mean), true) = (
-            ViscosityMean::from_name(&case.physics.viscosity_mean),
-            mus.iter().any(|&m| m != mus[0]),
-        ) {
+        if mus.iter().any(|&m| m != mus[0]) {
+            let mean = case.physics.viscosity_mean;
             println!(
                 "viscosity between fluids: {} mean of the dynamic viscosities; the viscous \
                  limit takes nu = {:.4e} m^2/s (half a neighbourhood across the stiffest pair)",
                 mean.name(),
-                crate::timestep::viscous_nu(case, mean)
+                crate::timestep::viscous_nu(&case.fluids, mean)
             );
             println!(
                 "stress of the viscous term: {}",
-                if case.physics.viscous_stress == "full" {
+                if case.physics.viscous_stress == ViscousStress::Full {
                     "div(mu (grad u + grad u^T)), the transpose term at the interfaces \
                      (physics.viscous_stress = \"full\")"
                 } else {
@@ -174,7 +170,7 @@ impl CaseReport {
             }
         );
         let sh = &case.shifting;
-        if sh.model != "off" {
+        if sh.model != ShiftingModel::Off {
             match sh.dt {
                 Some(t) => println!(
                     "shifting: {}, A = {} at dt = {t:e} s, scaled by dt / {t:e} s (at most 1)",
@@ -187,7 +183,7 @@ impl CaseReport {
             }
             println!(
                 "shifting: velocity {}",
-                if sh.velocity == "taylor" {
+                if sh.velocity == ShiftVelocity::Taylor {
                     "corrected to the new position, du = grad(u) dr (shifting.velocity = \"taylor\")"
                 } else {
                     "carried unchanged (shifting.velocity = \"carry\")"
@@ -309,7 +305,14 @@ impl<const D: usize> Simulation<D> {
             counts: scene_counts,
             lattice: self.state.lattice,
             consts: self.state.consts,
-            limits: DtLimits::new(&self.case, 0.0, self.models.nu_max, self.models.g.norm()),
+            limits: DtLimits::new(
+                &self.case.time,
+                self.case.particles.spacing,
+                crate::timestep::capillary_time(&self.case),
+                0.0,
+                self.models.nu_max,
+                self.models.g.norm(),
+            ),
             memory_bytes: (bytes_per_particle::<D>(nb) * n as f64) as usize,
             fluid_names: self
                 .case

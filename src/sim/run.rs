@@ -142,7 +142,7 @@ impl<const D: usize> Simulation<D> {
         let mut sched = Schedule {
             end: t.end,
             max_steps: t.max_steps.unwrap_or(u64::MAX),
-            dt_min: t.dt_min.unwrap_or(t.dt_max * 1e-4),
+            dt_min: t.dt_min(),
             interval,
             next_out: interval,
             ckpt_interval,

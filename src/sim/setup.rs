@@ -6,7 +6,9 @@ use crate::pressure::step::PressureStep;
 
 use crate::collision::Collision;
 use crate::comm::Comm;
-use crate::config::{Case, Face, WallPairDensity, WallSurface};
+use crate::config::{
+    Case, Face, FreeSurface, ShiftingModel, TensionModel, WallPairDensity, WallSurface,
+};
 use crate::csf::{surface_energies, Csf};
 use crate::decomp::{Slabs, DUMMY_LOAD};
 use crate::error::SimError;
@@ -20,11 +22,11 @@ use crate::pressure::cg::CgWork;
 use crate::pressure::gradient::PressureGradient;
 use crate::pressure::ppe::{PerPhase, PpeSystem};
 use crate::pressure::PpeParams;
-use crate::pressure::{self, GradientScheme, LaplacianScheme, Preconditioner, SourceScheme};
+use crate::pressure::{self};
 use crate::scene::Scene;
-use crate::shifting::{ShiftVelocity, Shifting};
+use crate::shifting::Shifting;
 use crate::surface_tension::{PotentialTension, TensionInputs};
-use crate::viscosity::{ViscosityMean, ViscosityModel, ViscousStress};
+use crate::viscosity::ViscosityModel;
 use crate::walls::WallFriction;
 use crate::Vector;
 
@@ -50,10 +52,10 @@ impl<const D: usize> Simulation<D> {
         let phases = Phases::from_case(&case);
         let (particles, domain) = distribute(&case, scene, comm)?;
         let n = particles.len();
-        let judge = match case.pressure.free_surface.as_str() {
-            "on" => true,
-            "off" => false,
-            _ => !(domain.closed_domain && phases.gas.iter().any(|&g| g)),
+        let judge = match case.pressure.free_surface {
+            FreeSurface::On => true,
+            FreeSurface::Off => false,
+            FreeSurface::Auto => !(domain.closed_domain && phases.gas.iter().any(|&g| g)),
         };
         let domain = Domain {
             skip_dry_walls: judge && case.walls.surface == WallSurface::FluidSide,
@@ -212,12 +214,12 @@ fn build_models<const D: usize>(
     for k in 0..D {
         g[k] = gv[k];
     }
-    let viscosity_mean = ViscosityMean::from_name(&case.physics.viscosity_mean)?;
-    let viscous_stress = ViscousStress::from_name(&case.physics.viscous_stress)?;
+    let (viscosity_mean, viscous_stress) =
+        (case.physics.viscosity_mean, case.physics.viscous_stress);
     let c_lap = 2.0 * D as f64 / (consts.lambda * consts.n0);
     let viscous = ViscousForce {
         model: ViscosityModel::Laplacian(viscosity_mean, viscous_stress, consts.n0),
-        friction: WallFriction::new(case)?,
+        friction: WallFriction::new(&case.walls, &case.domain, case.particles.spacing)?,
         c_lap,
         re,
     };
@@ -231,14 +233,14 @@ fn build_models<const D: usize>(
     };
     Ok(Models {
         forces: Forces { viscous, tension },
-        shifting: (case.shifting.model == "lind").then_some(Shifting {
+        shifting: (case.shifting.model == ShiftingModel::Lind).then_some(Shifting {
             coefficient: case.shifting.coefficient,
             dp,
             re,
             n0: consts.n0,
-            velocity: ShiftVelocity::from_name(&case.shifting.velocity),
+            velocity: case.shifting.velocity,
         }),
-        nu_max: crate::timestep::viscous_nu(case, viscosity_mean),
+        nu_max: crate::timestep::viscous_nu(&case.fluids, viscosity_mean),
         collision: case.collision.enabled.then_some(Collision {
             distance: case.collision.distance * dp,
             restitution: case.collision.restitution,
@@ -260,7 +262,7 @@ fn build_pressure<const D: usize>(
     closed_domain: bool,
 ) -> Result<PressureStep, SimError> {
     let (dp, re) = (case.particles.spacing, case.support_radius());
-    let laplacian = LaplacianScheme::from_name(&case.pressure.laplacian)?;
+    let laplacian = case.pressure.laplacian;
     let wall_fluid_density = case.walls.pair_density == WallPairDensity::Fluid;
     Ok(PressureStep {
         per_phase: (case.walls.pair_density == WallPairDensity::PerPhase)
@@ -270,7 +272,7 @@ fn build_pressure<const D: usize>(
         cg_ws: CgWork::default(),
         x: Vec::new(),
         gradient: PressureGradient {
-            scheme: GradientScheme::from_name(&case.pressure.gradient)?,
+            scheme: case.pressure.gradient,
             correction: case.pressure.gradient_correction,
             surface_correction: case.surface_correction(),
             skip_surface_walls: case.walls.surface == WallSurface::FluidSide,
@@ -278,7 +280,7 @@ fn build_pressure<const D: usize>(
             n0: consts.n0,
             re,
         },
-        source: SourceScheme::from_name(&case.pressure.source)?,
+        source: case.pressure.source,
         params: PpeParams {
             c_lap: laplacian.constant::<D>(lattice, consts, dp, re),
             laplacian,
@@ -291,7 +293,7 @@ fn build_pressure<const D: usize>(
             wall_suction: case.walls.suction || !judge,
             wall_fluid_density,
         },
-        precond: Preconditioner::from_name(&case.pressure.preconditioner)?,
+        precond: case.pressure.preconditioner,
         boxes: pressure::Boxes {
             dim: D,
             keys: Vec::new(),
@@ -305,7 +307,7 @@ fn build_pressure<const D: usize>(
 /// The CSF model (csf.rs) of the case, if it has one and any tension.
 fn build_csf(case: &Case, phases: &Phases, consts: &LatticeConstants) -> Option<Csf> {
     let (dp, re) = (case.particles.spacing, case.support_radius());
-    if case.surface_tension.model == "csf" {
+    if case.surface_tension.model == TensionModel::Csf {
         // Phases: each liquid, and all gases together.
         let n = case.fluids.len();
         let mut phase = vec![0usize; n];
@@ -355,7 +357,7 @@ fn build_csf(case: &Case, phases: &Phases, consts: &LatticeConstants) -> Option<
             l0: dp,
             re,
             n0: consts.n0,
-            curvature: crate::csf::Curvature::from_name(&case.surface_tension.curvature),
+            curvature: case.surface_tension.curvature,
         })
     } else {
         None
@@ -370,7 +372,7 @@ fn build_tension<const D: usize>(
     volume: f64,
 ) -> Option<PotentialTension> {
     let (dp, re) = (case.particles.spacing, case.support_radius());
-    if case.surface_tension.model == "potential" {
+    if case.surface_tension.model == TensionModel::Potential {
         let own: Vec<f64> = case.fluids.iter().map(|f| f.surface_tension).collect();
         let pair = |a: usize, b: usize| case.pair_tension(a, b);
         PotentialTension::new::<D>(
