@@ -4,7 +4,7 @@
 
 use std::collections::HashMap;
 
-use crate::config::{Case, Face};
+use crate::config::{Case, Face, Shape};
 use crate::error::{CaseError, SimError};
 use crate::lattice::Lattice;
 use crate::particles::{Kind, Particles};
@@ -45,36 +45,102 @@ impl SceneCounts {
 }
 
 impl<const D: usize> Scene<D> {
+    /// The scene of `case`: its lattice's sites in the domain and behind its walled faces
+    /// (`Layers`), sorted into fluid, wall and dummy sites (`Sites::sort`), made particles in
+    /// that order (`Sites::particles`), each dummy with its nearest wall particle
+    /// (`WallGrid`).
     pub fn build(case: &Case) -> Result<Scene<D>, SimError> {
         let lattice = case.lattice()?;
         let dp = case.particles.spacing;
-        let re = case.support_radius();
-        let faces = case.faces()?;
-        let lo = &case.domain.lo;
-        let hi = &case.domain.hi;
-        let tol = 1e-9 * dp;
-        // Wall sites: the first lattice layer behind the face (less than one layer step
-        // behind it, whether or not the domain's length is a whole number of steps);
-        // dummies out to r_e behind that.
-        let step: Vec<f64> = (0..D).map(|k| lattice.step(k) * dp).collect();
-        let walled = |axis: usize, high: bool| faces.contains(&Face { axis, high });
-        let periodic = case.periodic_axes();
-        let mut ext_lo = lo.clone();
-        let mut ext_hi = hi.clone();
-        for f in &faces {
-            let thickness = step[f.axis] + re + tol;
+        let mut layers = Layers::new::<D>(case, lattice)?;
+        let (ext_lo, ext_hi) = layers.extended_box();
+        let sites = lattice.sites_in_box::<D>(dp, layers.lo, &ext_lo, &ext_hi);
+        layers.set_reach(&sites);
+        let sites = Sites::sort(case, &layers, sites)?;
+        let total = sites.fluid.len() + sites.wall.len() + sites.dummy.len();
+        if total >= u32::MAX as usize {
+            return Err(SimError::TooManyParticles {
+                count: total,
+                limit: u32::MAX as usize - 1,
+            });
+        }
+        let (p, first_wall, first_dummy) = sites.particles();
+        let mut partner = vec![u32::MAX; p.len()];
+        // Nearest wall particle of each dummy, through a hash grid of the wall sites.
+        let grid = WallGrid::new(&sites.wall, first_wall, 2.0 * dp);
+        for (d, s) in sites.dummy.iter().enumerate() {
+            partner[first_dummy + d] = grid.nearest(&p, s);
+        }
+        Ok(Scene {
+            particles: p,
+            partner,
+            lattice,
+        })
+    }
+}
+
+/// Where the wall and dummy layers of a case lie: wall sites are the first lattice layer
+/// behind a walled face (less than one layer step behind it, whether or not the domain's
+/// length is a whole number of steps); dummies out to r_e behind that.
+struct Layers<'a> {
+    lo: &'a [f64],
+    hi: &'a [f64],
+    faces: Vec<Face>,
+    periodic: Vec<bool>,
+    /// The lattice's layer step along each axis.
+    step: Vec<f64>,
+    re: f64,
+    dp: f64,
+    tol: f64,
+    /// How far behind the low and high faces the deepest wall layer lies (`set_reach`).
+    reach_lo: Vec<f64>,
+    reach_hi: Vec<f64>,
+}
+
+impl<'a> Layers<'a> {
+    fn new<const D: usize>(case: &'a Case, lattice: Lattice) -> Result<Layers<'a>, SimError> {
+        let dp = case.particles.spacing;
+        Ok(Layers {
+            lo: &case.domain.lo,
+            hi: &case.domain.hi,
+            faces: case.faces()?,
+            periodic: case.periodic_axes(),
+            step: (0..D).map(|k| lattice.step(k) * dp).collect(),
+            re: case.support_radius(),
+            dp,
+            tol: 1e-9 * dp,
+            reach_lo: Vec::new(),
+            reach_hi: Vec::new(),
+        })
+    }
+
+    fn walled(&self, axis: usize, high: bool) -> bool {
+        self.faces.contains(&Face { axis, high })
+    }
+
+    /// The domain grown behind each walled face by one layer step and r_e: the box the
+    /// sites are generated in.
+    fn extended_box(&self) -> (Vec<f64>, Vec<f64>) {
+        let mut ext_lo = self.lo.to_vec();
+        let mut ext_hi = self.hi.to_vec();
+        for f in &self.faces {
+            let thickness = self.step[f.axis] + self.re + self.tol;
             if f.high {
                 ext_hi[f.axis] += thickness;
             } else {
                 ext_lo[f.axis] -= thickness;
             }
         }
-        let sites = lattice.sites_in_box::<D>(dp, lo, &ext_lo, &ext_hi);
-        // Dummies reach r_e beyond the deepest wall layer of their face, and at least
-        // d_p / 2 + r_e behind the face.
-        let mut reach_lo = vec![0.5 * dp; D];
-        let mut reach_hi = vec![0.5 * dp; D];
-        for x in &sites {
+        (ext_lo, ext_hi)
+    }
+
+    /// Dummies reach r_e beyond the deepest wall layer of their face, and at least
+    /// d_p / 2 + r_e behind the face.
+    fn set_reach<const D: usize>(&mut self, sites: &[Vector<D>]) {
+        let (lo, hi, step, tol) = (self.lo, self.hi, &self.step, self.tol);
+        let mut reach_lo = vec![0.5 * self.dp; D];
+        let mut reach_hi = vec![0.5 * self.dp; D];
+        for x in sites {
             for k in 0..D {
                 let below = lo[k] - x[k];
                 let above = x[k] - hi[k];
@@ -86,7 +152,79 @@ impl<const D: usize> Scene<D> {
                 }
             }
         }
-        let shapes: Vec<_> = (0..case.regions.len())
+        self.reach_lo = reach_lo;
+        self.reach_hi = reach_hi;
+    }
+
+    /// Where site `s` goes: dropped (outside the domain, past the dummies, or the image of a
+    /// periodic site), a wall or dummy site (behind a walled face; a site on it counts as
+    /// behind it), or inside the domain.
+    fn place<const D: usize>(&self, s: &Vector<D>) -> Place {
+        let (lo, hi, tol) = (self.lo, self.hi, self.tol);
+        // Distance behind each face; a site on a walled face counts as behind it.
+        let mut behind = false;
+        // Behind the first wall layer of some face.
+        let mut deep = false;
+        let mut dropped = false;
+        for k in 0..D {
+            let below = lo[k] - s[k];
+            let above = s[k] - hi[k];
+            let (out, high) = if below > above {
+                (below, false)
+            } else {
+                (above, true)
+            };
+            if self.periodic[k] {
+                // Half-open [lo, hi): a site on the high face is the image of one on
+                // the low face.
+                if below > tol || s[k] >= hi[k] - tol {
+                    dropped = true;
+                }
+            } else if self.walled(k, high) && out >= -tol {
+                behind = true;
+                deep |= out >= self.step[k] - tol;
+                let reach = if high {
+                    self.reach_hi[k]
+                } else {
+                    self.reach_lo[k]
+                };
+                if out > reach + self.re + tol {
+                    dropped = true;
+                }
+            } else if out > tol {
+                dropped = true;
+            }
+        }
+        match (dropped, behind, deep) {
+            (true, _, _) => Place::Dropped,
+            (false, true, true) => Place::Dummy,
+            (false, true, false) => Place::Wall,
+            (false, false, _) => Place::Inside,
+        }
+    }
+}
+
+/// Where a site goes (`Layers::place`).
+enum Place {
+    Dropped,
+    Wall,
+    Dummy,
+    Inside,
+}
+
+/// The sites of a scene by kind, the fluid ones with their fluid's index.
+struct Sites<const D: usize> {
+    fluid: Vec<(Vector<D>, i32)>,
+    wall: Vec<Vector<D>>,
+    dummy: Vec<Vector<D>>,
+}
+
+impl<const D: usize> Sites<D> {
+    /// Sorts the lattice's `sites` by `Layers::place`; a site inside the domain takes the
+    /// fluid of the last region that contains it, and stays empty where that fluid is void
+    /// or no region contains it. An error where no fluid site is left.
+    fn sort(case: &Case, layers: &Layers, sites: Vec<Vector<D>>) -> Result<Sites<D>, SimError> {
+        let shapes: Vec<Shape> = (0..case.regions.len())
             .map(|i| case.shape(i))
             .collect::<Result<_, CaseError>>()?;
         let fluid_of_region: Vec<i32> = case
@@ -94,144 +232,128 @@ impl<const D: usize> Scene<D> {
             .iter()
             .map(|r| case.fluid_index(&r.fluid).map(|f| f as i32).unwrap_or(-1))
             .collect();
-
-        let mut fluid_sites = Vec::new();
-        let mut wall_sites = Vec::new();
-        let mut dummy_sites = Vec::new();
+        let mut out = Sites {
+            fluid: Vec::new(),
+            wall: Vec::new(),
+            dummy: Vec::new(),
+        };
         for s in sites {
-            // Distance behind each face; a site on a walled face counts as behind it.
-            let mut behind = false;
-            // Behind the first wall layer of some face.
-            let mut deep = false;
-            let mut dropped = false;
-            for k in 0..D {
-                let below = lo[k] - s[k];
-                let above = s[k] - hi[k];
-                let (out, high) = if below > above {
-                    (below, false)
-                } else {
-                    (above, true)
-                };
-                if periodic[k] {
-                    // Half-open [lo, hi): a site on the high face is the image of one on
-                    // the low face.
-                    if below > tol || s[k] >= hi[k] - tol {
-                        dropped = true;
+            match layers.place(&s) {
+                Place::Dropped => {}
+                Place::Wall => out.wall.push(s),
+                Place::Dummy => out.dummy.push(s),
+                Place::Inside => {
+                    let x: Vec<f64> = (0..D).map(|k| s[k]).collect();
+                    let mut fluid = -1;
+                    for (shape, &f) in shapes.iter().zip(&fluid_of_region) {
+                        if shape.contains(&x) {
+                            fluid = f;
+                        }
                     }
-                } else if walled(k, high) && out >= -tol {
-                    behind = true;
-                    deep |= out >= step[k] - tol;
-                    let reach = if high { reach_hi[k] } else { reach_lo[k] };
-                    if out > reach + re + tol {
-                        dropped = true;
+                    // A void fluid's region stays empty (and empties earlier regions there).
+                    if fluid >= 0 && !case.fluids[fluid as usize].is_void() {
+                        out.fluid.push((s, fluid));
                     }
-                } else if out > tol {
-                    dropped = true;
                 }
-            }
-            if dropped {
-                continue;
-            }
-            if behind {
-                if deep {
-                    dummy_sites.push(s);
-                } else {
-                    wall_sites.push(s);
-                }
-                continue;
-            }
-            let x: Vec<f64> = (0..D).map(|k| s[k]).collect();
-            let mut fluid = -1;
-            for (shape, &f) in shapes.iter().zip(&fluid_of_region) {
-                if shape.contains(&x) {
-                    fluid = f;
-                }
-            }
-            // A void fluid's region stays empty (and empties earlier regions there).
-            if fluid >= 0 && !case.fluids[fluid as usize].is_void() {
-                fluid_sites.push((s, fluid));
             }
         }
-        if fluid_sites.is_empty() {
+        if out.fluid.is_empty() {
             return Err(SimError::NoParticles);
         }
-        let total = fluid_sites.len() + wall_sites.len() + dummy_sites.len();
-        if total >= u32::MAX as usize {
-            return Err(SimError::TooManyParticles {
-                count: total,
-                limit: u32::MAX as usize - 1,
-            });
-        }
+        Ok(out)
+    }
+
+    /// The particles: the fluid sites, then the wall and the dummy sites, numbered in that
+    /// order; with the indices of the first wall and the first dummy particle.
+    fn particles(&self) -> (Particles<D>, usize, usize) {
         let mut p = Particles::<D>::default();
         let mut id = 0u64;
-        for (s, f) in fluid_sites {
+        for &(s, f) in &self.fluid {
             p.push(s, Kind::Fluid, f, id);
             id += 1;
         }
         let first_wall = p.len();
-        for s in &wall_sites {
+        for s in &self.wall {
             p.push(*s, Kind::Wall, -1, id);
             id += 1;
         }
         let first_dummy = p.len();
-        for s in &dummy_sites {
+        for s in &self.dummy {
             p.push(*s, Kind::Dummy, -1, id);
             id += 1;
         }
-        let mut partner = vec![u32::MAX; p.len()];
-        // Nearest wall particle of each dummy, through a hash grid of the wall sites.
-        let cell = 2.0 * dp;
-        let key = |x: &Vector<D>| -> [i64; D] {
-            let mut k = [0i64; D];
-            for a in 0..D {
-                k[a] = (x[a] / cell).floor() as i64;
-            }
-            k
+        (p, first_wall, first_dummy)
+    }
+}
+
+/// The wall particles in a hash grid of cubic cells, for the nearest one of each dummy.
+struct WallGrid<const D: usize> {
+    cell: f64,
+    grid: HashMap<[i64; D], Vec<usize>>,
+}
+
+impl<const D: usize> WallGrid<D> {
+    /// The grid of the wall sites `walls`, particle `first_wall + w` for site `w`.
+    fn new(walls: &[Vector<D>], first_wall: usize, cell: f64) -> WallGrid<D> {
+        let mut g = WallGrid {
+            cell,
+            grid: HashMap::new(),
         };
-        let mut grid: HashMap<[i64; D], Vec<usize>> = HashMap::new();
-        for (w, s) in wall_sites.iter().enumerate() {
-            grid.entry(key(s)).or_default().push(first_wall + w);
+        for (w, s) in walls.iter().enumerate() {
+            let k = g.key(s);
+            g.grid.entry(k).or_default().push(first_wall + w);
         }
-        for (d, s) in dummy_sites.iter().enumerate() {
-            let c = key(s);
-            let mut best = (f64::INFINITY, u32::MAX);
-            let mut off = [-2i64; D];
-            loop {
-                let mut k = c;
-                for a in 0..D {
-                    k[a] += off[a];
-                }
-                if let Some(ws) = grid.get(&k) {
-                    for &w in ws {
-                        let r = (p.pos[w] - s).norm_squared();
-                        if r < best.0 {
-                            best = (r, w as u32);
-                        }
+        g
+    }
+
+    fn key(&self, x: &Vector<D>) -> [i64; D] {
+        let mut k = [0i64; D];
+        for a in 0..D {
+            k[a] = (x[a] / self.cell).floor() as i64;
+        }
+        k
+    }
+
+    /// The index of the wall particle of `p` nearest to `s` among the 5^D cells around
+    /// `s`'s (the first one found on a tie), u32::MAX where there is none.
+    fn nearest(&self, p: &Particles<D>, s: &Vector<D>) -> u32 {
+        let c = self.key(s);
+        let mut best = (f64::INFINITY, u32::MAX);
+        let mut off = [-2i64; D];
+        loop {
+            let mut k = c;
+            for a in 0..D {
+                k[a] += off[a];
+            }
+            if let Some(ws) = self.grid.get(&k) {
+                for &w in ws {
+                    let r = (p.pos[w] - s).norm_squared();
+                    if r < best.0 {
+                        best = (r, w as u32);
                     }
-                }
-                let mut a = 0;
-                loop {
-                    off[a] += 1;
-                    if off[a] <= 2 {
-                        break;
-                    }
-                    off[a] = -2;
-                    a += 1;
-                    if a == D {
-                        break;
-                    }
-                }
-                if a == D {
-                    break;
                 }
             }
-            partner[first_dummy + d] = best.1;
+            if !next_offset(&mut off) {
+                return best.1;
+            }
         }
-        Ok(Scene {
-            particles: p,
-            partner,
-            lattice,
-        })
+    }
+}
+
+/// Steps the cell offset `off` through [-2, 2]^D, the first axis fastest; false after the
+/// last one.
+fn next_offset<const D: usize>(off: &mut [i64; D]) -> bool {
+    let mut a = 0;
+    loop {
+        off[a] += 1;
+        if off[a] <= 2 {
+            return true;
+        }
+        off[a] = -2;
+        a += 1;
+        if a == D {
+            return false;
+        }
     }
 }
 
