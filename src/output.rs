@@ -459,10 +459,6 @@ fn write_h5(
     extra: Option<&CheckpointExtra>,
 ) -> Result<(), OutputError> {
     let e = h5_err(path);
-    let shape_err = |x: ndarray::ShapeError| OutputError::Hdf5 {
-        path: path.display().to_string(),
-        msg: x.to_string(),
-    };
     let f = match comm.raw_for_hdf5() {
         Some(raw) if comm.size() > 1 => hdf5::File::with_options()
             .with_fapl(|p| p.mpio(raw, None))
@@ -470,8 +466,48 @@ fn write_h5(
             .map_err(&e)?,
         _ => hdf5::File::create(path).map_err(&e)?,
     };
-    let (n, d, total, lo) = (s.id.len(), s.dim, s.total, s.offset);
-    let rows = lo..lo + n;
+    let wide = wide_arrays(path, s, extra)?;
+    let mut rows = Rows {
+        f: &f,
+        total: s.total,
+        lo: s.offset,
+        collective: comm.size() > 1 && comm.raw_for_hdf5().is_some(),
+        own: Ok(()),
+    };
+    for (name, v) in wide {
+        rows.wide(name, v).map_err(&e)?;
+    }
+    let at = (s.total, s.offset);
+    rows.column("pressure", at, &s.pressure, seam::Type::F64)
+        .map_err(&e)?;
+    rows.column("fluid", at, &s.fluid, seam::Type::I32)
+        .map_err(&e)?;
+    rows.column("kind", at, &s.kind, seam::Type::U8)
+        .map_err(&e)?;
+    rows.column("id", at, &s.id, seam::Type::U64).map_err(&e)?;
+    if let Some(x) = extra {
+        rows.checkpoint_extra(x, comm.rank() == 0).map_err(&e)?;
+    }
+    scalar_attr(&f, "time", &time).map_err(&e)?;
+    scalar_attr(&f, "step", &step).map_err(&e)?;
+    let Rows { own, .. } = rows;
+    // Every dataset and attribute handle is dropped by now, as a parallel close requires.
+    f.close().map_err(&e)?;
+    own.map_err(&e)
+}
+
+/// The (n, d) arrays of this rank's rows, by dataset name: positions and velocities, and a
+/// checkpoint's search positions. An error where an array's length is not its rows'.
+fn wide_arrays<'a>(
+    path: &Path,
+    s: &'a SnapshotData,
+    extra: Option<&CheckpointExtra<'a>>,
+) -> Result<Vec<(&'static str, ndarray::ArrayView2<'a, f64>)>, OutputError> {
+    let shape_err = |x: ndarray::ShapeError| OutputError::Hdf5 {
+        path: path.display().to_string(),
+        msg: x.to_string(),
+    };
+    let (n, d) = (s.id.len(), s.dim);
     if [s.position.len(), s.velocity.len()] != [n * d, n * d]
         || [s.pressure.len(), s.fluid.len(), s.kind.len()] != [n, n, n]
     {
@@ -482,8 +518,6 @@ fn write_h5(
     }
     let pos = ndarray::ArrayView2::from_shape((n, d), &s.position).map_err(shape_err)?;
     let vel = ndarray::ArrayView2::from_shape((n, d), &s.velocity).map_err(shape_err)?;
-    let collective = comm.size() > 1 && comm.raw_for_hdf5().is_some();
-    let mut own: hdf5::Result<()> = Ok(());
     let search = match extra {
         Some(x) => {
             if x.search_position.len() != n * d {
@@ -500,82 +534,95 @@ fn write_h5(
     if let Some(v) = search {
         wide.push(("search_position", v));
     }
-    for (name, v) in wide {
-        let ds = f
-            .new_dataset::<f64>()
-            .shape((total, d))
-            .create(name)
-            .map_err(&e)?;
-        if collective {
-            let r = seam::write_rows(&ds, lo, n, d, v.as_ptr().cast(), seam::Type::F64);
-            own = own.and(r);
-        } else if n > 0 {
-            own = own.and(ds.write_slice(v, (rows.clone(), ..)));
-        }
+    Ok(wide)
+}
+
+/// A scalar attribute of the file.
+fn scalar_attr<T: hdf5::H5Type>(f: &hdf5::File, name: &str, v: &T) -> hdf5::Result<()> {
+    f.new_attr::<T>()
+        .create(name)
+        .and_then(|a| a.write_scalar(v))
+}
+
+/// The datasets of one snapshot file: `total` rows, this rank's from row `lo`, written
+/// collectively (`seam`) or, on one rank, with hdf5's own writes; `own` keeps the first
+/// failure of this rank's writes until every collective call is made.
+struct Rows<'a> {
+    f: &'a hdf5::File,
+    total: usize,
+    lo: usize,
+    collective: bool,
+    own: hdf5::Result<()>,
+}
+
+impl Rows<'_> {
+    /// Keeps the first failure of this rank's own writes.
+    fn keep(&mut self, r: hdf5::Result<()>) {
+        self.own = std::mem::replace(&mut self.own, Ok(())).and(r);
     }
-    fn column<T: hdf5::H5Type>(
-        f: &hdf5::File,
-        name: &str,
-        (total, lo, collective): (usize, usize, bool),
-        v: &[T],
-        ty: seam::Type,
-        own: &mut hdf5::Result<()>,
-    ) -> hdf5::Result<()> {
-        let ds = f.new_dataset::<T>().shape(total).create(name)?;
-        if collective {
-            let r = seam::write_rows(&ds, lo, v.len(), 1, v.as_ptr().cast(), ty);
-            *own = std::mem::replace(own, Ok(())).and(r);
-        } else if !v.is_empty() {
-            let r = ds.write_slice(v, lo..lo + v.len());
-            *own = std::mem::replace(own, Ok(())).and(r);
+
+    /// A (total, d) dataset of f64 with this rank's (n, d) rows `v`.
+    fn wide(&mut self, name: &str, v: ndarray::ArrayView2<f64>) -> hdf5::Result<()> {
+        let (n, d) = v.dim();
+        let ds = self
+            .f
+            .new_dataset::<f64>()
+            .shape((self.total, d))
+            .create(name)?;
+        if self.collective {
+            let r = seam::write_rows(&ds, self.lo, n, d, v.as_ptr().cast(), seam::Type::F64);
+            self.keep(r);
+        } else if n > 0 {
+            let r = ds.write_slice(v, (self.lo..self.lo + n, ..));
+            self.keep(r);
         }
         Ok(())
     }
-    let at = (total, lo, collective);
-    column(&f, "pressure", at, &s.pressure, seam::Type::F64, &mut own).map_err(&e)?;
-    column(&f, "fluid", at, &s.fluid, seam::Type::I32, &mut own).map_err(&e)?;
-    column(&f, "kind", at, &s.kind, seam::Type::U8, &mut own).map_err(&e)?;
-    column(&f, "id", at, &s.id, seam::Type::U64, &mut own).map_err(&e)?;
-    if let Some(x) = extra {
-        let root = comm.rank() == 0;
+
+    /// A 1D dataset of `total` values with this rank's `v` from row `lo`.
+    fn column<T: hdf5::H5Type>(
+        &mut self,
+        name: &str,
+        (total, lo): (usize, usize),
+        v: &[T],
+        ty: seam::Type,
+    ) -> hdf5::Result<()> {
+        let ds = self.f.new_dataset::<T>().shape(total).create(name)?;
+        if self.collective {
+            let r = seam::write_rows(&ds, lo, v.len(), 1, v.as_ptr().cast(), ty);
+            self.keep(r);
+        } else if !v.is_empty() {
+            let r = ds.write_slice(v, lo..lo + v.len());
+            self.keep(r);
+        }
+        Ok(())
+    }
+
+    /// A checkpoint's blocks beyond a snapshot: rank 0's (`root`) arrays of areas and of the
+    /// case, and the run's counters as attributes.
+    fn checkpoint_extra(&mut self, x: &CheckpointExtra, root: bool) -> hdf5::Result<()> {
         let blocks: [(&str, usize, bool); 2] = [
             ("area0", x.area0_len, true),
             ("case_toml", x.case_len, false),
         ];
         for (name, len, is_area) in blocks {
-            let at = (len, 0, collective);
+            let at = (len, 0);
             if is_area {
                 let v: &[u64] = if root { x.area0 } else { &[] };
-                column(&f, name, at, v, seam::Type::U64, &mut own).map_err(&e)?;
+                self.column(name, at, v, seam::Type::U64)?;
             } else {
                 let v: &[u8] = if root { x.case_toml } else { &[] };
-                column(&f, name, at, v, seam::Type::U8, &mut own).map_err(&e)?;
+                self.column(name, at, v, seam::Type::U8)?;
             }
         }
         for (name, v) in &x.attrs_f64 {
-            f.new_attr::<f64>()
-                .create(*name)
-                .and_then(|a| a.write_scalar(v))
-                .map_err(&e)?;
+            scalar_attr(self.f, name, v)?;
         }
         for (name, v) in &x.attrs_u64 {
-            f.new_attr::<u64>()
-                .create(*name)
-                .and_then(|a| a.write_scalar(v))
-                .map_err(&e)?;
+            scalar_attr(self.f, name, v)?;
         }
+        Ok(())
     }
-    f.new_attr::<f64>()
-        .create("time")
-        .and_then(|a| a.write_scalar(&time))
-        .map_err(&e)?;
-    f.new_attr::<u64>()
-        .create("step")
-        .and_then(|a| a.write_scalar(&step))
-        .map_err(&e)?;
-    // Every dataset and attribute handle is dropped by now, as a parallel close requires.
-    f.close().map_err(&e)?;
-    own.map_err(&e)
 }
 
 /// The thin HDF5 seam: a collective (MPI-IO) write of a block of rows, which hdf5-metno's
