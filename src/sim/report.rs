@@ -45,6 +45,18 @@ pub struct TensionReport {
 
 impl CaseReport {
     pub fn print(&self, case: &Case) {
+        self.print_lattice(case);
+        self.print_pressure(case);
+        self.print_viscosity(case);
+        self.print_walls(case);
+        self.print_schemes(case);
+        self.print_particles(case);
+        self.print_tension(case);
+        self.print_limits();
+    }
+
+    /// The case, its lattice and constants, and the preset in effect.
+    fn print_lattice(&self, case: &Case) {
         let dp = case.particles.spacing;
         println!(
             "case \"{}\": {}D, lattice {}, d_p = {dp} m, r_e = {} d_p",
@@ -69,6 +81,11 @@ impl CaseReport {
                 .collect();
             println!("preset: {name}: {}", set.join(", "));
         }
+    }
+
+    /// The PPE's Laplacian and source, and the CG.
+    fn print_pressure(&self, case: &Case) {
+        let dp = case.particles.spacing;
         let (lap, c) = self.laplacian;
         println!(
             "PPE Laplacian: {} (C = {:.4} / d_p^2)",
@@ -94,6 +111,10 @@ impl CaseReport {
             "CG: preconditioner {}, tolerance {:e}; {bits}",
             pr.preconditioner, pr.tolerance
         );
+    }
+
+    /// The viscosity between fluids and the viscous stress, where the fluids' differ.
+    fn print_viscosity(&self, case: &Case) {
         let mus: Vec<f64> = case
             .fluids
             .iter()
@@ -118,6 +139,10 @@ impl CaseReport {
                 }
             );
         }
+    }
+
+    /// What a wall's number-density deficit does and the walls' pair density.
+    fn print_walls(&self, case: &Case) {
         if !case.walls.faces.is_empty() {
             println!(
                 "walls: {}",
@@ -155,6 +180,11 @@ impl CaseReport {
                 );
             }
         }
+    }
+
+    /// The pressure gradient, the free surface, shifting and collision.
+    fn print_schemes(&self, case: &Case) {
+        let pr = &case.pressure;
         let on = |b: bool| if b { "on" } else { "off" };
         println!(
             "pressure gradient: {}, correction {} (on free-surface particles: {}); free surface \
@@ -205,6 +235,10 @@ impl CaseReport {
         } else {
             println!("collision: off");
         }
+    }
+
+    /// The particle counts, the volume per particle and the memory estimate.
+    fn print_particles(&self, case: &Case) {
         println!("particles:");
         for (name, n) in self.fluid_names.iter().zip(&self.counts.per_fluid) {
             println!("  fluid {name:<16} {n:>12}");
@@ -221,14 +255,11 @@ impl CaseReport {
             self.memory_bytes as f64 / (1 << 20) as f64,
             self.memory_bytes as f64 / self.total().max(1) as f64
         );
-        let l = &self.limits;
-        let show = |x: f64| {
-            if x.is_finite() {
-                format!("{x:.3e} s")
-            } else {
-                "none".to_string()
-            }
-        };
+    }
+
+    /// The surface tension's calibration.
+    fn print_tension(&self, case: &Case) {
+        let dp = case.particles.spacing;
         if let Some(t) = self.tension.as_ref().filter(|t| t.model == "csf") {
             println!("surface tension (CSF, Brackbill et al. 1992): surface energies sigma' (sigma_ab = sigma'_a + sigma'_b)");
             for (a, e) in &t.energies {
@@ -261,6 +292,18 @@ impl CaseReport {
                 }
             }
         }
+    }
+
+    /// The time-step limits at rest and the derived dt.
+    fn print_limits(&self) {
+        let l = &self.limits;
+        let show = |x: f64| {
+            if x.is_finite() {
+                format!("{x:.3e} s")
+            } else {
+                "none".to_string()
+            }
+        };
         println!("time-step limits:");
         println!("  CFL (at rest: none)    {}", show(l.cfl));
         println!("  viscous                {}", show(l.viscous));
