@@ -243,51 +243,11 @@ impl PpeSystem {
         prm: &PpeParams,
         pp: &mut PerPhase,
     ) {
-        let n_all = inp.pos.len();
         let re = prm.re;
         let dt2 = prm.dt * prm.dt;
         let nc = pp.classes();
-        self.number_rows(inp, n_owned);
-        pp.primary.clear();
-        pp.primary.extend(pp.code.iter().map(|&c| (c & 0xff) as u8));
-        pp.extra_first.clear();
-        pp.extra_first.resize(n_all, u32::MAX);
-        pp.extra.clear();
-        pp.nprimary = self.particle_of.len();
-        let mut row_class = std::mem::take(&mut pp.row_class);
-        row_class.clear();
-        row_class.extend(self.particle_of.iter().map(|&i| {
-            let i = i as usize;
-            if inp.kind[i] == Kind::Wall {
-                pp.primary[i]
-            } else {
-                pp.class[i]
-            }
-        }));
-        // The extra rows of the owned walls, then the extra columns of the ghost walls.
-        for i in 0..n_all {
-            if i == n_owned {
-                pp.n_extra_owned = pp.extra.len();
-            }
-            let mask = pp.code[i] >> 8;
-            if mask == 0 {
-                continue;
-            }
-            pp.extra_first[i] = pp.extra.len() as u32;
-            for c in (0..nc).filter(|&c| mask & (1 << c) != 0) {
-                pp.extra.push((i as u32, c as u8));
-                if i < n_owned {
-                    self.particle_of.push(i as u32);
-                    row_class.push(c as u8);
-                }
-            }
-        }
-        if n_all == n_owned {
-            pp.n_extra_owned = pp.extra.len();
-        }
-        pp.n_ghosts = n_all - n_owned;
+        let row_class = self.number_per_phase(inp, n_owned, pp);
         let nrows = self.particle_of.len();
-        self.number_ghost_columns(inp, n_owned);
         let row_of = &self.row_of;
         let particle_of = &self.particle_of;
         let ppr: &PerPhase = pp;
@@ -371,5 +331,59 @@ impl PpeSystem {
         });
         self.gather_rows(parts);
         pp.row_class = row_class;
+    }
+
+    /// Numbers the rows and columns of the per-phase system: the fluid and primary wall
+    /// rows in particle order, then the owned walls' extra rows (`pp.extra`, a class each),
+    /// then the ghost columns and the ghost walls' extra columns. Returns each row's class.
+    fn number_per_phase<const D: usize>(
+        &mut self,
+        inp: &PpeInputs<'_, D>,
+        n_owned: usize,
+        pp: &mut PerPhase,
+    ) -> Vec<u8> {
+        let n_all = inp.pos.len();
+        let nc = pp.classes();
+        self.number_rows(inp, n_owned);
+        pp.primary.clear();
+        pp.primary.extend(pp.code.iter().map(|&c| (c & 0xff) as u8));
+        pp.extra_first.clear();
+        pp.extra_first.resize(n_all, u32::MAX);
+        pp.extra.clear();
+        pp.nprimary = self.particle_of.len();
+        let mut row_class = std::mem::take(&mut pp.row_class);
+        row_class.clear();
+        row_class.extend(self.particle_of.iter().map(|&i| {
+            let i = i as usize;
+            if inp.kind[i] == Kind::Wall {
+                pp.primary[i]
+            } else {
+                pp.class[i]
+            }
+        }));
+        // The extra rows of the owned walls, then the extra columns of the ghost walls.
+        for i in 0..n_all {
+            if i == n_owned {
+                pp.n_extra_owned = pp.extra.len();
+            }
+            let mask = pp.code[i] >> 8;
+            if mask == 0 {
+                continue;
+            }
+            pp.extra_first[i] = pp.extra.len() as u32;
+            for c in (0..nc).filter(|&c| mask & (1 << c) != 0) {
+                pp.extra.push((i as u32, c as u8));
+                if i < n_owned {
+                    self.particle_of.push(i as u32);
+                    row_class.push(c as u8);
+                }
+            }
+        }
+        if n_all == n_owned {
+            pp.n_extra_owned = pp.extra.len();
+        }
+        pp.n_ghosts = n_all - n_owned;
+        self.number_ghost_columns(inp, n_owned);
+        row_class
     }
 }
