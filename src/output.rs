@@ -142,12 +142,10 @@ impl Output {
     /// Writes the HDF5 file `tmp` collectively, then (rank 0) renames it to `fin`. Every rank
     /// has closed the file, and every rank's rows are in, before it is renamed; otherwise all
     /// ranks report the first failure and the temporary file stays.
-    #[allow(clippy::too_many_arguments)]
     fn write_h5_renamed(
         &mut self,
         comm: &Comm,
-        tmp: &Path,
-        fin: &Path,
+        [tmp, fin]: [&Path; 2],
         step: u64,
         time: f64,
         s: &SnapshotData,
@@ -190,7 +188,7 @@ impl Output {
         let name = format!("ckpt_{step:012}.h5");
         let fin = dir.join(&name);
         let tmp = dir.join(format!("{name}.tmp"));
-        self.write_h5_renamed(comm, &tmp, &fin, step, time, s, Some(extra))?;
+        self.write_h5_renamed(comm, [&tmp, &fin], step, time, s, Some(extra))?;
         if self.root {
             let mut old: Vec<PathBuf> = fs::read_dir(&dir)
                 .map_err(io_err(&dir))?
@@ -235,7 +233,7 @@ impl Output {
         let name = format!("snap_{index:06}.h5");
         let fin = self.dir.join("snapshots").join(&name);
         let tmp = self.dir.join("snapshots").join(format!("{name}.tmp"));
-        self.write_h5_renamed(comm, &tmp, &fin, step, time, s, None)?;
+        self.write_h5_renamed(comm, [&tmp, &fin], step, time, s, None)?;
         self.snaps.push(SnapRecord {
             time,
             file: format!("snapshots/{name}"),

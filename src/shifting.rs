@@ -36,7 +36,6 @@ pub struct Shifting {
 impl Shifting {
     /// The shift of owned fluid particle i.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
     pub fn shift<const D: usize>(
         &self,
         i: usize,

@@ -13,7 +13,7 @@
 //! out. It is computed only on particles that have a fluid neighbour of another dynamic
 //! viscosity, so a case of one viscosity runs bit for bit as without it.
 
-use crate::neighbor::NeighborList;
+use crate::forces::ParticleView;
 use crate::particles::Kind;
 use crate::walls::WallFriction;
 use crate::Vector;
@@ -50,20 +50,15 @@ pub enum ViscosityModel {
 impl ViscosityModel {
     /// Viscous acceleration of owned particle i.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
     pub fn acceleration<const D: usize>(
         self,
         i: usize,
-        pos: &[Vector<D>],
-        vel: &[Vector<D>],
-        kind: &[Kind],
-        mu: &[f64],
-        rho: &[f64],
-        list: &NeighborList,
+        v: &ParticleView<'_, D>,
         c_lap: f64,
         re: f64,
         walls: &WallFriction<D>,
     ) -> Vector<D> {
+        let (pos, vel, kind, mu, rho, list) = (v.pos, v.vel, v.kind, v.mu, v.rho, v.list);
         match self {
             ViscosityModel::Laplacian(mean, stress, n0) => {
                 let mu_i = mu[i];
@@ -84,7 +79,7 @@ impl ViscosityModel {
                 });
                 let a = a * (c_lap / rho[i]);
                 if full && varies {
-                    a + Self::transpose_term(i, pos, vel, kind, mu, rho, list, re, n0)
+                    a + Self::transpose_term(i, v, re, n0)
                 } else {
                     a
                 }
@@ -101,18 +96,13 @@ impl ViscosityModel {
     /// gas/liquid interface gets the liquid side's acceleration, not the liquid's force over
     /// its own density (which flings it off at 1:1000). Summed over a band that straddles the
     /// interface, the force is the same as with rho_i.
-    #[allow(clippy::too_many_arguments)]
     pub fn transpose_term<const D: usize>(
         i: usize,
-        pos: &[Vector<D>],
-        vel: &[Vector<D>],
-        kind: &[Kind],
-        mu: &[f64],
-        rho: &[f64],
-        list: &NeighborList,
+        v: &ParticleView<'_, D>,
         re: f64,
         n0: f64,
     ) -> Vector<D> {
+        let (pos, vel, kind, mu, rho, list) = (v.pos, v.vel, v.kind, v.mu, v.rho, v.list);
         let (mu_i, ui) = (mu[i], vel[i]);
         let mut g = Matrix::<D>::zeros();
         let mut m = Matrix::<D>::zeros();
@@ -150,6 +140,29 @@ impl ViscosityModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::neighbor::NeighborList;
+
+    /// The view the viscous kernels read (one fluid: no fluid indices or densities).
+    fn view<'a>(
+        pos: &'a [Vector<2>],
+        vel: &'a [Vector<2>],
+        kind: &'a [Kind],
+        mu: &'a [f64],
+        rho: &'a [f64],
+        list: &'a NeighborList,
+    ) -> ParticleView<'a, 2> {
+        ParticleView {
+            pos,
+            vel,
+            kind,
+            fluid: &[],
+            rho,
+            mu,
+            fluid_density: &[],
+            list,
+            n_owned: pos.len(),
+        }
+    }
     use crate::config::Case;
     use crate::lattice::{Lattice, LatticeConstants};
     use crate::neighbor::{build_list, CellGrid};
@@ -252,7 +265,13 @@ mod tests {
             (0..n)
                 .map(|i| {
                     ViscosityModel::Laplacian(mean, ViscousStress::Laplacian, consts.n0)
-                        .acceleration(i, &pos, &vel, &kind, &mu, &rho, &list, c_lap, re, &walls)
+                        .acceleration(
+                            i,
+                            &view(&pos, &vel, &kind, &mu, &rho, &list),
+                            c_lap,
+                            re,
+                            &walls,
+                        )
                 })
                 .collect()
         };
@@ -329,7 +348,8 @@ mod tests {
         } = Patch::new();
         let model = |stress| ViscosityModel::Laplacian(ViscosityMean::Harmonic, stress, consts.n0);
         let acc = |vel: &[Vector<2>], stress, i| {
-            model(stress).acceleration(i, &pos, vel, &kind, &mu, &rho, &list, c_lap, re, &walls)
+            let v = view(&pos, vel, &kind, &mu, &rho, &list);
+            model(stress).acceleration(i, &v, c_lap, re, &walls)
         };
         // The middle of the patch, clear of its edges.
         let inner = |p: &Vector<2>| p[0] >= 0.35 && p[0] < 0.45 && (p[1] - 0.4).abs() < 0.06;

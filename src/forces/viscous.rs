@@ -20,17 +20,8 @@ pub struct ViscousForce<const D: usize> {
 impl<const D: usize> ExplicitForce<D> for ViscousForce<D> {
     #[inline(always)]
     fn accumulate(&self, i: usize, v: &ParticleView<'_, D>, a: &mut Vector<D>) {
-        *a += self.model.acceleration(
-            i,
-            v.pos,
-            v.vel,
-            v.kind,
-            v.mu,
-            v.rho,
-            v.list,
-            self.c_lap,
-            self.re,
-            &self.friction,
-        );
+        *a += self
+            .model
+            .acceleration(i, v, self.c_lap, self.re, &self.friction);
     }
 }

@@ -63,14 +63,18 @@ const HEADROOM: i32 = 4;
 
 /// One solve's inputs: the system A x = b (`n_bound` at least its global number of rows),
 /// the stopping rule, and how its dot products are summed.
-struct System<'a, R> {
-    a: &'a CsrMatrix,
-    b: &'a [f64],
-    tol: f64,
-    max_iter: usize,
-    comm: &'a R,
-    n_bound: u64,
-    reproducible: bool,
+pub struct System<'a, R> {
+    /// The matrix (owned rows, ghost columns) and the right-hand side.
+    pub a: &'a CsrMatrix,
+    pub b: &'a [f64],
+    /// Relative tolerance |r| / |b| and the most iterations.
+    pub tol: f64,
+    pub max_iter: usize,
+    pub comm: &'a R,
+    /// The bound of the reproducible sums (the global particle count).
+    pub n_bound: u64,
+    /// Exact fixed-point dot products (`pressure.reproducible`).
+    pub reproducible: bool,
 }
 
 /// The checks before the first iteration, from |b|^2 = `bb` and |r_0|^2 = `rr0`: with b = 0
@@ -139,35 +143,19 @@ fn timed_product<T: Send>(
 /// the fixed-point conversions and two reductions per iteration. `boxes`: each row's box,
 /// for the coarse space of `TwoLevelAdditive` (read by no other preconditioner; empty
 /// keys leave that coarse space with one box).
-#[allow(clippy::too_many_arguments)]
 pub fn solve<R: Reduce>(
-    a: &CsrMatrix,
-    b: &[f64],
+    sys: &System<'_, R>,
     x: &mut [f64],
-    tol: f64,
-    max_iter: usize,
     pre: Preconditioner,
-    comm: &R,
     ws: &mut CgWork,
-    n_bound: u64,
-    reproducible: bool,
     boxes: &Boxes,
     refresh: impl FnMut(&mut [f64]),
 ) -> CgStats {
-    let sys = System {
-        a,
-        b,
-        tol,
-        max_iter,
-        comm,
-        n_bound,
-        reproducible,
-    };
     if pre != Preconditioner::Jacobi && pre != Preconditioner::TwoLevelAdditive {
-        return general::solve_general(&sys, x, pre, ws, refresh);
+        return general::solve_general(sys, x, pre, ws, refresh);
     }
     let boxes = (pre == Preconditioner::TwoLevelAdditive).then_some(boxes);
-    solve_fused(&sys, x, ws, boxes, refresh)
+    solve_fused(sys, x, ws, boxes, refresh)
 }
 
 /// CG with Jacobi's preconditioner, z = D^-1 r, or (`boxes` given) the additive two-level

@@ -13,7 +13,7 @@
 //! free-surface particles themselves (see `PressureGradient::velocity_change`).
 
 use super::ppe::{PerPhase, NO_CLASS};
-use crate::neighbor::NeighborList;
+use crate::forces::ParticleView;
 use crate::particles::Kind;
 use crate::Vector;
 
@@ -66,21 +66,17 @@ impl PressureGradient {
     /// docs/validation/hydrostatic.md). With per-phase walls (`per_phase`) a wall neighbour contributes
     /// its pressure of i's density class, and a dummy that of its wall partner extrapolated
     /// with that class's density, both with beta = 1 / rho_class, in the sum and in phat.
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn velocity_change<const D: usize>(
         &self,
         dt: f64,
         i: usize,
-        pos: &[Vector<D>],
+        v: &ParticleView<'_, D>,
         pres: &[f64],
-        rho: &[f64],
-        kind: &[Kind],
-        fluid: &[i32],
         surface: &[bool],
-        list: &NeighborList,
         per_phase: Option<&PerPhase>,
     ) -> Vector<D> {
+        let (pos, rho, kind, fluid, list) = (v.pos, v.rho, v.kind, v.fluid, v.list);
         let re = self.re;
         let re2 = re * re;
         let d_f = D as f64;
@@ -153,6 +149,7 @@ impl PressureGradient {
 mod tests {
     use super::*;
     use crate::lattice::{Lattice, LatticeConstants};
+    use crate::neighbor::NeighborList;
     use crate::neighbor::{build_list, CellGrid};
 
     /// Vertical velocity change, over g dt, of the particle at the top centre of a half-space
@@ -188,9 +185,18 @@ mod tests {
             re,
         };
         let (rhos, kind, fluid) = (vec![rho; n], vec![Kind::Fluid; n], vec![0; n]);
-        let dv = grad.velocity_change(
-            dt, i, &pos, &pres, &rhos, &kind, &fluid, &surface, &list, None,
-        );
+        let view = ParticleView {
+            pos: &pos,
+            vel: &[],
+            kind: &kind,
+            fluid: &fluid,
+            rho: &rhos,
+            mu: &[],
+            fluid_density: &[],
+            list: &list,
+            n_owned: n,
+        };
+        let dv = grad.velocity_change(dt, i, &view, &pres, &surface, None);
         assert!(
             dv.x.abs() < 1e-9 * g * dt,
             "no sideways push at the centre: {}",

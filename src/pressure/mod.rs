@@ -15,7 +15,7 @@ pub mod precond;
 pub mod skyline;
 pub mod step;
 
-pub use cg::{solve, CgStats};
+pub use cg::{solve, CgStats, System};
 pub use coarse::Boxes;
 pub use fixed::exact_sums;
 pub use gradient::GradientScheme;

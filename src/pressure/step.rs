@@ -7,6 +7,7 @@ use rayon::prelude::*;
 
 use crate::comm::{Comm, Reduce};
 use crate::config::PressureCfg;
+use crate::forces::ParticleView;
 use crate::halo::{Halo, Periodic};
 use crate::neighbor::NeighborList;
 use crate::particles::{Kind, Particles};
@@ -134,16 +135,18 @@ impl PressureStep {
             let nrows = self.ppe.matrix.nrows();
             let per_phase = self.per_phase.as_ref();
             pressure::solve(
-                &self.ppe.matrix,
-                &self.ppe.rhs,
+                &pressure::System {
+                    a: &self.ppe.matrix,
+                    b: &self.ppe.rhs,
+                    tol: cfg.tolerance,
+                    max_iter: cfg.max_iterations,
+                    comm,
+                    n_bound: dom.total,
+                    reproducible: cfg.reproducible,
+                },
                 &mut self.x,
-                cfg.tolerance,
-                cfg.max_iterations,
                 self.precond,
-                comm,
                 &mut self.cg_ws,
-                dom.total,
-                cfg.reproducible,
                 &self.boxes,
                 |v: &mut [f64]| refresh_ghosts(halo, comm, n_owned, row_of, nrows, per_phase, v),
             )
@@ -217,18 +220,27 @@ impl PressureStep {
         timers.time(Phase::Correct, || {
             self.scatter_pressure(self.clamp_negative, comm, dom.halo, walls, p, rho);
             let n_owned = p.n_owned;
-            let (pos, pres, kind, fluid, list) = (&p.pos, &p.pressure, &p.kind, &p.fluid, dom.list);
+            let v = ParticleView {
+                pos: &p.pos,
+                vel: &p.vel,
+                kind: &p.kind,
+                fluid: &p.fluid,
+                rho,
+                mu: &[],
+                fluid_density: &[],
+                list: dom.list,
+                n_owned,
+            };
+            let (pres, kind) = (&p.pressure, &p.kind);
             let grad = self.gradient;
-            let view = self.per_phase.as_ref();
+            let per_phase = self.per_phase.as_ref();
             scratch[..n_owned]
                 .par_iter_mut()
                 .enumerate()
                 .with_min_len(MIN_LEN)
                 .for_each(|(i, du)| {
                     *du = if kind[i] == Kind::Fluid {
-                        grad.velocity_change(
-                            dt, i, pos, pres, rho, kind, fluid, surface, list, view,
-                        )
+                        grad.velocity_change(dt, i, &v, pres, surface, per_phase)
                     } else {
                         Vector::<D>::zeros()
                     };

@@ -27,16 +27,18 @@ fn solves_tridiagonal_system() {
     let comm = Comm::serial();
     let mut ws = CgWork::default();
     let st = solve(
-        &m,
-        &b,
+        &System {
+            a: &m,
+            b: &b,
+            tol: 1e-10,
+            max_iter: 5000,
+            comm: &comm,
+            n_bound: n as u64,
+            reproducible: true,
+        },
         &mut x,
-        1e-10,
-        5000,
         Preconditioner::Jacobi,
-        &comm,
         &mut ws,
-        n as u64,
-        true,
         &Boxes::default(),
         |_| {},
     );
@@ -49,16 +51,18 @@ fn solves_tridiagonal_system() {
     assert!(err < 1e-6, "max error {err}");
     // Warm start from the solution: converged at once.
     let st2 = solve(
-        &m,
-        &b,
+        &System {
+            a: &m,
+            b: &b,
+            tol: 1e-8,
+            max_iter: 5000,
+            comm: &comm,
+            n_bound: n as u64,
+            reproducible: true,
+        },
         &mut x,
-        1e-8,
-        5000,
         Preconditioner::Jacobi,
-        &comm,
         &mut ws,
-        n as u64,
-        true,
         &Boxes::default(),
         |_| {},
     );
@@ -66,16 +70,18 @@ fn solves_tridiagonal_system() {
     // Block SSOR: the same solution in fewer iterations.
     let mut y = vec![0.0; n];
     let st3 = solve(
-        &m,
-        &b,
+        &System {
+            a: &m,
+            b: &b,
+            tol: 1e-10,
+            max_iter: 5000,
+            comm: &comm,
+            n_bound: n as u64,
+            reproducible: true,
+        },
         &mut y,
-        1e-10,
-        5000,
         Preconditioner::Ssor,
-        &comm,
         &mut ws,
-        n as u64,
-        true,
         &Boxes::default(),
         |_| {},
     );
@@ -160,16 +166,18 @@ fn two_level_preconditioners_cut_the_iterations_of_a_variable_density_system() {
             let mut x = vec![0.0; n];
             let mut ws = CgWork::default();
             let st = solve(
-                &a,
-                &b,
+                &System {
+                    a: &a,
+                    b: &b,
+                    tol: 1e-10,
+                    max_iter: 20_000,
+                    comm: &comm,
+                    n_bound: n as u64,
+                    reproducible: true,
+                },
                 &mut x,
-                1e-10,
-                20_000,
                 pre,
-                &comm,
                 &mut ws,
-                n as u64,
-                true,
                 &boxes,
                 |_| {},
             );
