@@ -61,7 +61,7 @@ pub struct PerPhase {
     /// Number of ghost particles at the assembly (their columns precede the ghost extras).
     pub n_ghosts: usize,
     /// The pressure of each wall and dummy particle, owned and ghost, as each class sees
-    /// it: `rho_class.len()` values per particle (`Simulation::scatter_class_pressures`).
+    /// it: `rho_class.len()` values per particle (`PressureStep::scatter_class_pressures`).
     pub class_p: Vec<f64>,
     /// Scratch of the assembly, kept between steps: each particle's fluid weight per class,
     /// and each row's class.
