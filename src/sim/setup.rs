@@ -7,7 +7,8 @@ use crate::pressure::step::PressureStep;
 use crate::collision::Collision;
 use crate::comm::Comm;
 use crate::config::{
-    Case, Face, FreeSurface, ShiftingModel, TensionModel, WallPairDensity, WallSurface,
+    Case, Face, Fluid, FreeSurface, ShiftingModel, SurfaceTensionCfg, TensionModel,
+    WallPairDensity, WallSurface,
 };
 use crate::csf::{surface_energies, Csf};
 use crate::decomp::{Slabs, DUMMY_LOAD};
@@ -223,9 +224,10 @@ fn build_models<const D: usize>(
         c_lap,
         re,
     };
+    let (st, fluids) = (&case.surface_tension, &case.fluids);
     let tension = match (
-        build_csf(case, phases, consts),
-        build_tension::<D>(case, phases, lattice, volume),
+        build_csf(st, fluids, phases, dp, re, consts.n0),
+        build_tension::<D>(st, fluids, phases, lattice, [dp, re, volume]),
     ) {
         (Some(c), _) => Tension::Csf(CsfForce::new(c)),
         (None, Some(t)) => Tension::Potential(PotentialForce::new(t)),
@@ -304,12 +306,19 @@ fn build_pressure<const D: usize>(
     })
 }
 
-/// The CSF model (csf.rs) of the case, if it has one and any tension.
-fn build_csf(case: &Case, phases: &Phases, consts: &LatticeConstants) -> Option<Csf> {
-    let (dp, re) = (case.particles.spacing, case.support_radius());
-    if case.surface_tension.model == TensionModel::Csf {
+/// The CSF model (csf.rs), from `[surface_tension]` and the fluids' tensions, if it is the
+/// case's model and any tension acts.
+fn build_csf(
+    st: &SurfaceTensionCfg,
+    fluids: &[Fluid],
+    phases: &Phases,
+    dp: f64,
+    re: f64,
+    n0: f64,
+) -> Option<Csf> {
+    if st.model == TensionModel::Csf {
         // Phases: each liquid, and all gases together.
-        let n = case.fluids.len();
+        let n = fluids.len();
         let mut phase = vec![0usize; n];
         let mut rep: Vec<usize> = Vec::new();
         let mut gas_phase = None;
@@ -329,9 +338,9 @@ fn build_csf(case: &Case, phases: &Phases, consts: &LatticeConstants) -> Option<
         let np = rep.len();
         let pair = |a: usize, b: usize| {
             if a == b {
-                case.fluids[rep[a]].surface_tension
+                fluids[rep[a]].surface_tension
             } else {
-                case.pair_tension(rep[a], rep[b])
+                phases.pair_tension(rep[a], rep[b])
             }
         };
         let e = if np == 2 {
@@ -356,31 +365,32 @@ fn build_csf(case: &Case, phases: &Phases, consts: &LatticeConstants) -> Option<
             energies,
             l0: dp,
             re,
-            n0: consts.n0,
-            curvature: case.surface_tension.curvature,
+            n0,
+            curvature: st.curvature,
         })
     } else {
         None
     }
 }
 
-/// The interparticle-potential tension (surface_tension.rs) of the case, if it has one.
+/// The interparticle-potential tension (surface_tension.rs), from `[surface_tension]` and
+/// the fluids' tensions, if it is the case's model.
 fn build_tension<const D: usize>(
-    case: &Case,
+    st: &SurfaceTensionCfg,
+    fluids: &[Fluid],
     phases: &Phases,
     lattice: Lattice,
-    volume: f64,
+    [dp, re, volume]: [f64; 3],
 ) -> Option<PotentialTension> {
-    let (dp, re) = (case.particles.spacing, case.support_radius());
-    if case.surface_tension.model == TensionModel::Potential {
-        let own: Vec<f64> = case.fluids.iter().map(|f| f.surface_tension).collect();
-        let pair = |a: usize, b: usize| case.pair_tension(a, b);
+    if st.model == TensionModel::Potential {
+        let own: Vec<f64> = fluids.iter().map(|f| f.surface_tension).collect();
+        let pair = |a: usize, b: usize| phases.pair_tension(a, b);
         PotentialTension::new::<D>(
             lattice,
             dp,
             re,
             volume,
-            case.surface_tension.band,
+            st.band,
             &TensionInputs {
                 gas: &phases.gas,
                 own: &own,
