@@ -26,16 +26,17 @@ fn solves_tridiagonal_system() {
     let mut x = vec![0.0; n];
     let comm = Comm::serial();
     let mut ws = CgWork::default();
+    let sys = |tol| System {
+        a: &m,
+        b: &b,
+        tol,
+        max_iter: 5000,
+        comm: &comm,
+        n_bound: n as u64,
+        reproducible: true,
+    };
     let st = solve(
-        &System {
-            a: &m,
-            b: &b,
-            tol: 1e-10,
-            max_iter: 5000,
-            comm: &comm,
-            n_bound: n as u64,
-            reproducible: true,
-        },
+        &sys(1e-10),
         &mut x,
         Preconditioner::Jacobi,
         &mut ws,
@@ -51,15 +52,7 @@ fn solves_tridiagonal_system() {
     assert!(err < 1e-6, "max error {err}");
     // Warm start from the solution: converged at once.
     let st2 = solve(
-        &System {
-            a: &m,
-            b: &b,
-            tol: 1e-8,
-            max_iter: 5000,
-            comm: &comm,
-            n_bound: n as u64,
-            reproducible: true,
-        },
+        &sys(1e-8),
         &mut x,
         Preconditioner::Jacobi,
         &mut ws,
@@ -70,15 +63,7 @@ fn solves_tridiagonal_system() {
     // Block SSOR: the same solution in fewer iterations.
     let mut y = vec![0.0; n];
     let st3 = solve(
-        &System {
-            a: &m,
-            b: &b,
-            tol: 1e-10,
-            max_iter: 5000,
-            comm: &comm,
-            n_bound: n as u64,
-            reproducible: true,
-        },
+        &sys(1e-10),
         &mut y,
         Preconditioner::Ssor,
         &mut ws,
