@@ -53,35 +53,51 @@ pub fn floor_i64(x: f64) -> i64 {
     t.saturating_sub(i64::from(t as f64 > x))
 }
 
-/// A uniform grid of cubic cells of edge `cell` over the bounding box of the particles.
+/// Cells per search radius along the first axis, and along the others. A search visits, row
+/// by row of cells (one index on every axis but the first), the cells that reach within the
+/// radius of the particle itself (not of its cell): one contiguous run of cells per row,
+/// however fine the cells along the first axis. Finer cells there cost nothing but cells;
+/// finer cells across cost rows (at 8 and 2 the seed case's search takes 1.3x as long as at
+/// 8 and 1). Against cubic cells of the whole radius (27 cells of r^3 for a sphere of
+/// 4.19 r^3: 6.4 candidates per neighbour kept in 3D) the run along the first axis is cut
+/// to the particle's own reach.
+const SUB: [f64; 2] = [8.0, 1.0];
+
+/// A uniform grid of cells of edge radius / SUB over the bounding box of the particles.
 #[derive(Debug, Clone)]
 pub struct CellGrid<const D: usize> {
     /// Global index of the first cell on each axis.
     origin: [i64; D],
-    inv_cell: f64,
+    /// Cell edge along each axis [m].
+    cell: [f64; D],
+    inv_cell: [f64; D],
+    /// The search radius the grid was built for [m].
+    radius: f64,
     dims: [usize; D],
     /// Particles of cell c are `sorted[start[c]..start[c + 1]]`.
     start: Vec<u32>,
     sorted: Vec<u32>,
-    /// `pos[sorted[k]]`: the positions in cell order, so that a search streams through
-    /// the candidates of a cell range instead of gathering them by index.
-    sorted_pos: Vec<Vector<D>>,
+    /// `pos[sorted[k]][a]` in `sorted_at[a]`: the coordinates in cell order, one array per
+    /// axis, so that a search streams through the candidates of a cell range instead of
+    /// gathering them by index, and their distances vectorise.
+    sorted_at: [Vec<f64>; D],
     cell_of: Vec<u32>,
 }
 
 impl<const D: usize> CellGrid<D> {
-    /// Bins all particles in `pos` (owned and ghost) into cells of edge `cell`. Cells sit
-    /// on one global grid (cell k spans [k cell, (k + 1) cell) on every axis, whatever the
-    /// rank), and the particles of a cell are ordered by global id, so a neighbour list
-    /// visits the same neighbours in the same order on any number of ranks and the sums
-    /// over neighbours are bit-identical.
-    pub fn build(pos: &[Vector<D>], ids: &[u64], cell: f64) -> CellGrid<D> {
-        let inv_cell = 1.0 / cell;
+    /// Bins all particles in `pos` (owned and ghost) into cells of edges `radius / SUB`,
+    /// for searches of that radius. Cells sit on one global grid (cell k spans
+    /// [k h, (k + 1) h) on every axis, whatever the rank), and the particles of a cell are ordered by global
+    /// id, so a neighbour list visits the same neighbours in the same order on any number of
+    /// ranks and the sums over neighbours are bit-identical.
+    pub fn build(pos: &[Vector<D>], ids: &[u64], radius: f64) -> CellGrid<D> {
+        let cell: [f64; D] = std::array::from_fn(|k| radius / SUB[usize::from(k > 0)]);
+        let inv_cell = cell.map(|h| 1.0 / h);
         let mut lo = [i64::MAX; D];
         let mut hi = [i64::MIN; D];
         for p in pos {
             for k in 0..D {
-                let c = floor_i64(p[k] * inv_cell);
+                let c = floor_i64(p[k] * inv_cell[k]);
                 lo[k] = lo[k].min(c);
                 hi[k] = hi[k].max(c);
             }
@@ -97,11 +113,13 @@ impl<const D: usize> CellGrid<D> {
         let ncell: usize = dims.iter().product();
         let mut grid = CellGrid {
             origin: lo,
+            cell,
             inv_cell,
+            radius,
             dims,
             start: vec![0; ncell + 1],
             sorted: vec![0; pos.len()],
-            sorted_pos: Vec::new(),
+            sorted_at: std::array::from_fn(|_| Vec::new()),
             cell_of: vec![0; pos.len()],
         };
         grid.cell_of = pos.par_iter().map(|p| grid.cell_index(p)).collect();
@@ -122,7 +140,9 @@ impl<const D: usize> CellGrid<D> {
                 grid.sorted[a..b].sort_by_key(|&j| ids[j as usize]);
             }
         }
-        grid.sorted_pos = grid.sorted.par_iter().map(|&j| pos[j as usize]).collect();
+        let sorted = &grid.sorted;
+        grid.sorted_at =
+            std::array::from_fn(|a| sorted.par_iter().map(|&j| pos[j as usize][a]).collect());
         grid
     }
 
@@ -130,7 +150,7 @@ impl<const D: usize> CellGrid<D> {
     fn coords(&self, p: &Vector<D>) -> [usize; D] {
         let mut c = [0usize; D];
         for k in 0..D {
-            let x = floor_i64(p[k] * self.inv_cell) - self.origin[k];
+            let x = floor_i64(p[k] * self.inv_cell[k]) - self.origin[k];
             c[k] = (x.max(0) as usize).min(self.dims[k] - 1);
         }
         c
@@ -146,7 +166,8 @@ impl<const D: usize> CellGrid<D> {
         idx as u32
     }
 
-    /// Calls `f(j)` for every particle j in the cells adjacent to the cell of point `p`.
+    /// Calls `f(j)` for every particle j in the cells that reach within the grid's radius
+    /// of point `p`.
     #[inline(always)]
     pub fn for_each_candidate(&self, p: &Vector<D>, mut f: impl FnMut(u32)) {
         self.for_each_range(p, |s, e| {
@@ -156,47 +177,106 @@ impl<const D: usize> CellGrid<D> {
         });
     }
 
-    /// Calls `f(j, r_j)` for every particle j in the cells adjacent to the cell of point
-    /// `p`, in the order of `for_each_candidate`, reading the positions from the grid's
-    /// cell-ordered copy.
+    /// Writes the candidates `sorted[s..e]` to `out` from `end` on and returns the end past
+    /// those closer to `p` than sqrt(r2) (other than `me`): branch-free, every candidate is
+    /// written and only the kept ones are passed. `out` has room for all of them.
     #[inline(always)]
-    pub fn for_each_candidate_pos(&self, p: &Vector<D>, mut f: impl FnMut(u32, &Vector<D>)) {
-        self.for_each_range(p, |s, e| {
-            for (&j, q) in self.sorted[s..e].iter().zip(&self.sorted_pos[s..e]) {
-                f(j, q);
+    fn scan(
+        &self,
+        (s, e): (usize, usize),
+        p: &Vector<D>,
+        r2: f64,
+        me: u32,
+        out: &mut [u32],
+        mut end: usize,
+    ) -> usize {
+        const BLOCK: usize = 16;
+        let mut a = s;
+        while a < e {
+            let b = (a + BLOCK).min(e);
+            let mut d2 = [0.0f64; BLOCK];
+            for (k, at) in self.sorted_at.iter().enumerate() {
+                for (d, &x) in d2.iter_mut().zip(&at[a..b]) {
+                    let t = x - p[k];
+                    *d += t * t;
+                }
             }
-        });
+            for (&j, &d) in self.sorted[a..b].iter().zip(&d2) {
+                out[end] = j;
+                end += usize::from(d < r2 && j != me);
+            }
+            a = b;
+        }
+        end
     }
 
-    /// Calls `f(s, e)` for each contiguous range `sorted[s..e]` of the cells adjacent to
-    /// the cell of point `p`.
+    /// Calls `f(s, e)` for each contiguous range `sorted[s..e]` of the cells that reach
+    /// within the grid's radius of point `p`.
     #[inline(always)]
-    pub fn for_each_range(&self, p: &Vector<D>, mut f: impl FnMut(usize, usize)) {
-        self.for_each_run(p, |a, b| {
+    pub fn for_each_range(&self, p: &Vector<D>, f: impl FnMut(usize, usize)) {
+        self.for_each_range_within(p, self.radius, f);
+    }
+
+    /// `for_each_range` for the cells within `radius` of `p`.
+    #[inline(always)]
+    fn for_each_range_within(&self, p: &Vector<D>, radius: f64, mut f: impl FnMut(usize, usize)) {
+        self.for_each_run(p, radius, |a, b| {
             f(self.start[a] as usize, self.start[b + 1] as usize);
         });
     }
 
-    /// Calls `f(a, b)` for each run of cells a..=b adjacent to the cell of point `p` along
-    /// the first axis, the slowest axis outermost: the first axis is contiguous in cell
-    /// order, so each run is one contiguous range of `sorted`.
+    /// Calls `f(a, b)` for each run of cells a..=b along the first axis that holds every
+    /// cell of its row within `radius` of point `p`, the slowest axis outermost: the first
+    /// axis is contiguous in cell order, so each run is one contiguous range of `sorted`.
+    /// A row (the cells of one index on every other axis) whose distance from `p` across
+    /// those axes is `g` gets the cells that meet [p_0 - s, p_0 + s], s = sqrt(r^2 - g^2);
+    /// rows at `g >= r` get none. The distances are taken a hair short (1e-9 of a cell) so
+    /// that no rounding drops a cell that holds a particle within the radius.
     #[inline(always)]
-    fn for_each_run(&self, p: &Vector<D>, mut f: impl FnMut(usize, usize)) {
+    fn for_each_run(&self, p: &Vector<D>, radius: f64, mut f: impl FnMut(usize, usize)) {
+        const SPAN: usize = 16;
         let c = self.coords(p);
+        let r2 = radius * radius;
         let mut lo = [0usize; D];
         let mut hi = [0usize; D];
         for k in 0..D {
-            lo[k] = c[k].saturating_sub(1);
-            hi[k] = (c[k] + 1).min(self.dims[k] - 1);
+            let reach = (radius * self.inv_cell[k]).ceil() as usize;
+            lo[k] = c[k].saturating_sub(reach);
+            hi[k] = (c[k] + reach).min(self.dims[k] - 1);
         }
+        // The squared distance from p to the cells of index x along axis k, taken a hair
+        // short; kept per axis for the usual reach (SPAN cells), found afresh beyond.
+        let gap2 = |k: usize, x: usize| -> f64 {
+            let h = self.cell[k];
+            let a = (self.origin[k] + x as i64) as f64 * h;
+            let d = ((a - p[k]).max(p[k] - a - h).max(0.0) - 1e-9 * h).max(0.0);
+            d * d
+        };
+        let mut g2 = [[0.0f64; SPAN]; D];
+        for k in 1..D {
+            for x in lo[k]..=hi[k].min(lo[k] + SPAN - 1) {
+                g2[k][x - lo[k]] = gap2(k, x);
+            }
+        }
+        let (h0, inv0, o0) = (self.cell[0], self.inv_cell[0], self.origin[0]);
+        let first = |x: f64| -> usize {
+            let k = floor_i64(x * inv0) - o0;
+            k.clamp(lo[0] as i64, hi[0] as i64) as usize
+        };
         let mut idx = lo;
         loop {
+            let mut g = 0.0;
             let mut base = 0usize;
             for k in (1..D).rev() {
+                let x = idx[k] - lo[k];
+                g += if x < SPAN { g2[k][x] } else { gap2(k, idx[k]) };
                 base = base * self.dims[k] + idx[k];
             }
-            base *= self.dims[0];
-            f(base + lo[0], base + hi[0]);
+            if g < r2 {
+                base *= self.dims[0];
+                let s = (r2 - g).sqrt() + 1e-9 * h0;
+                f(base + first(p[0] - s), base + first(p[0] + s));
+            }
             let mut k = 1;
             loop {
                 if k == D {
@@ -224,11 +304,14 @@ impl<const D: usize> CellGrid<D> {
             .collect()
     }
 
-    /// Whether any cell adjacent to the cell of point `p` is flagged in `flags` (from
-    /// `cells_with`). None flagged means no flagged particle within one cell edge of `p`.
+    /// Whether any cell that reaches within the grid's radius of point `p` is flagged in
+    /// `flags` (from `cells_with`). None flagged means no flagged particle within the radius
+    /// of `p`.
     pub fn near_flagged(&self, p: &Vector<D>, flags: &[bool]) -> bool {
         let mut any = false;
-        self.for_each_run(p, |a, b| any |= flags[a..=b].iter().any(|&f| f));
+        self.for_each_run(p, self.radius, |a, b| {
+            any |= flags[a..=b].iter().any(|&f| f)
+        });
         any
     }
 
@@ -269,17 +352,29 @@ pub fn build_list<const D: usize>(
                     counts.push(0);
                     continue;
                 }
-                // Branch-free: every candidate is written, and the end advances past the
-                // ones within the radius only (in 3D the sphere of r_e fills 4.19 of the 27 cell
-                // volumes, so about one candidate in six is kept).
-                let mut ncand = 0;
-                grid.for_each_range(&pi, |s, e| ncand += e - s);
+                // The ranges are found once (one per row of cells: 9 in 3D, at most 64 kept
+                // here, more are found again), then scanned.
+                let mut ranges = [(0usize, 0usize); 64];
+                let (mut nrange, mut ncand) = (0, 0);
+                grid.for_each_range_within(&pi, radius, |s, e| {
+                    if nrange < ranges.len() {
+                        ranges[nrange] = (s, e);
+                    }
+                    nrange += 1;
+                    ncand += e - s;
+                });
                 idx.resize(before + ncand, 0);
                 let mut end = before;
-                grid.for_each_candidate_pos(&pi, |j, q| {
-                    idx[end] = j;
-                    end += usize::from(j as usize != i && (q - pi).norm_squared() < r2);
-                });
+                let me = i as u32;
+                if nrange <= ranges.len() {
+                    for &(s, e) in &ranges[..nrange] {
+                        end = grid.scan((s, e), &pi, r2, me, &mut idx, end);
+                    }
+                } else {
+                    grid.for_each_range_within(&pi, radius, |s, e| {
+                        end = grid.scan((s, e), &pi, r2, me, &mut idx, end);
+                    });
+                }
                 idx.truncate(end);
                 counts.push((end - before) as u32);
             }
@@ -329,6 +424,36 @@ mod tests {
             -9.3e18,
         ] {
             assert_eq!(floor_i64(x), x.floor() as i64, "x = {x}");
+        }
+    }
+
+    /// Random points in 2D, with the list's radius at the grid's and above it: the same
+    /// set as a brute-force search.
+    #[test]
+    fn matches_brute_force_2d() {
+        let mut s = 987u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pos: Vec<Vector<2>> = (0..800)
+            .map(|_| Vector::<2>::new(3.0 * rnd() - 1.0, rnd()))
+            .collect();
+        let ids: Vec<u64> = (0..pos.len() as u64).map(|i| (i * 7919) % 800).collect();
+        let grid = CellGrid::build(&pos, &ids, 0.1);
+        for r in [0.1, 0.137] {
+            let mut list = NeighborList::default();
+            build_list(&pos, pos.len(), r, &grid, &mut list, |_| true);
+            for i in 0..pos.len() {
+                let mut got: Vec<u32> = list.of(i).to_vec();
+                got.sort();
+                let want: Vec<u32> = (0..pos.len() as u32)
+                    .filter(|&j| j as usize != i && (pos[j as usize] - pos[i]).norm() < r)
+                    .collect();
+                assert_eq!(got, want, "particle {i}, radius {r}");
+            }
         }
     }
 
