@@ -476,16 +476,16 @@ fn blow_up_is_stopped_with_a_diagnosis_and_a_final_snapshot() {
     let (ok, text, out) = run_with(
         "dam_break_2d.toml",
         "blow_up",
-        // Without the collision model's overlap push, which keeps this run stable to 0.2 s.
-        // With the former wall judgement, under which this run's step collapses (with the
-        // default "fluid_side" it goes unstable too, but a particle leaves through the open
-        // top first, the error that `particle_leaving_through_an_open_face_is_an_error_naming_it`
-        // covers). With Jacobi's CG, under which this run was found to collapse its step
-        // (with the default two_level_additive a particle leaves through the open top first).
+        // Without the collision model, which keeps this run stable to 0.2 s (without its
+        // overlap push alone the run once collapsed too, but by its last bits only: it has
+        // reached the end since the cell search's neighbour order changed). With the former wall judgement and
+        // Jacobi's CG, under which the step collapses within 0.03 s (with the default
+        // "fluid_side" or two_level_additive a particle leaves through the open top first,
+        // the error that `particle_leaving_through_an_open_face_is_an_error_naming_it` covers).
         &[
             "pressure.preconditioner=\"jacobi\"",
             "pressure.gradient=\"consistent\"",
-            "collision.overlap=0",
+            "collision.enabled=false",
             "walls.surface=\"count\"",
             "time.end=0.2",
         ],

@@ -118,10 +118,26 @@ def summary(run):
     return tomllib.loads(p.read_text()) if p.exists() else None
 
 
+# The phases that loop over every particle's neighbours (besides the search itself).
+KERNEL_PHASES = ["explicit", "collision", "density", "assembly", "correct"]
+
+
 def figure(s, key):
     """One figure of a summary: a top-level key, "us.<phase>" for a per-phase time in us per
     particle-step (us_per_particle_step), "per_fluid" for the whole step per fluid
-    particle-step, or "ms_per_step" for the wall time per step."""
+    particle-step, "ms_per_step" for the wall time per step, "ns_pair.search" and
+    "ns_pair.kernels" for the search and the neighbour loops (KERNEL_PHASES) in ns per
+    neighbour pair of the list, or "wall_per_sim_s" for the wall seconds per simulated
+    second (over the whole span for summaries that predate the key)."""
+    if key in ("ns_pair.search", "ns_pair.kernels"):
+        us = s["us_per_particle_step"]
+        t = us.get("search", math.nan) if key.endswith("search") else sum(
+            us.get(k, 0.0) for k in KERNEL_PHASES)
+        return 1e3 * t / max(s["neighbours_per_particle"], 1e-30)
+    if key == "wall_per_sim_s":
+        if "wall_per_simulated_second" in s:
+            return s["wall_per_simulated_second"]
+        return s["wall_seconds"] / max(s["time"], 1e-30)
     if key == "per_fluid":
         return s["us_per_particle_step"]["total"] * s["particles"] / s["fluid_particles"]
     if key == "ms_per_step":

@@ -25,12 +25,13 @@ impl<const D: usize> Simulation<D> {
     /// Runs the case to its end time, writing output under `opts.out_dir`. Collective.
     pub fn run(&mut self, comm: &Comm, opts: &RunOptions) -> Result<Summary, SimError> {
         let wall0 = Instant::now();
+        let start = (self.clock.step, self.clock.time);
         let mut timers = std::mem::take(&mut self.diag.timers);
         let result = self.run_timed(comm, opts, wall0, &mut timers);
         self.diag.timers = timers;
         let (out, result) = result?;
         result?;
-        let summary = self.summary(wall0.elapsed().as_secs_f64(), &out, comm);
+        let summary = self.summary(wall0.elapsed().as_secs_f64(), start, &out, comm);
         let text = toml::to_string(&summary).unwrap_or_default();
         let mut out = out;
         let r = out

@@ -11,8 +11,16 @@ use crate::timers::{Phase, PHASES};
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct Summary {
     pub wall_seconds: f64,
+    /// Steps of this run (after the checkpoint where it restarted).
     pub steps: u64,
     pub time: f64,
+    /// Where this run started: 0, or the checkpoint's time and step.
+    pub start_time: f64,
+    pub start_step: u64,
+    /// Wall seconds per simulated second over this run.
+    pub wall_per_simulated_second: f64,
+    /// The memory estimate of `check` per particle, at the end's neighbour count [bytes].
+    pub bytes_per_particle: f64,
     pub particles: usize,
     pub fluid_particles: usize,
     pub ranks: usize,
@@ -166,10 +174,18 @@ pub fn fmt_secs(s: f64) -> String {
 }
 
 impl<const D: usize> Simulation<D> {
-    pub(super) fn summary(&self, wall: f64, out: &Output, comm: &Comm) -> Summary {
+    /// The figures of a run that began at `(start_step, start_time)` and took `wall` s.
+    pub(super) fn summary(
+        &self,
+        wall: f64,
+        (start_step, start_time): (u64, f64),
+        out: &Output,
+        comm: &Comm,
+    ) -> Summary {
         let n = comm.sum_u64(self.state.p.n_owned as u64) as usize;
         let nf = comm.sum_u64(self.state.p.count(Kind::Fluid) as u64) as usize;
-        let ps = (n as f64 * self.clock.step.max(1) as f64).max(1.0);
+        let run_steps = self.clock.step - start_step;
+        let ps = (n as f64 * run_steps.max(1) as f64).max(1.0);
         let mut us = std::collections::BTreeMap::new();
         let mut total = 0.0;
         for ph in PHASES {
@@ -184,7 +200,7 @@ impl<const D: usize> Simulation<D> {
             "non_pressure".into(),
             (total - pressure - comm.max(self.diag.timers.seconds(Phase::Output))) / ps * 1e6,
         );
-        let steps = self.clock.step.max(1) as f64;
+        let steps = run_steps.max(1) as f64;
         let c = comm.counters.get();
         let load = self.domain.load(self.state.p.n_owned);
         let loads = comm.all_gather_f64(load);
@@ -192,7 +208,7 @@ impl<const D: usize> Simulation<D> {
         let mine = [
             self.state.p.n_owned as f64,
             self.domain.halo.ghosts() as f64,
-            self.domain.ghost_sum as f64 / (self.clock.step + 1) as f64,
+            self.domain.ghost_sum as f64 / (run_steps + 1) as f64,
             c.neighbour_bytes as f64 / steps,
             self.diag.timers.seconds(Phase::Halo),
             self.diag.timers.seconds(Phase::Migration),
@@ -220,23 +236,29 @@ impl<const D: usize> Simulation<D> {
                 },
             })
             .collect();
+        let neighbours =
+            comm.sum_u64(self.domain.list.indices.len() as u64) as f64 / n.max(1) as f64;
+        let span = self.clock.time - start_time;
         Summary {
             wall_seconds: wall,
-            steps: self.clock.step,
+            steps: run_steps,
             time: self.clock.time,
+            start_time,
+            start_step,
+            wall_per_simulated_second: if span > 0.0 { wall / span } else { 0.0 },
+            bytes_per_particle: super::report::bytes_per_particle::<D>(neighbours),
             particles: n,
             fluid_particles: nf,
             ranks: comm.size(),
             threads: rayon::current_num_threads(),
-            cg_mean_iterations: self.diag.cg_iter_sum as f64 / self.clock.step.max(1) as f64,
+            cg_mean_iterations: self.diag.cg_iter_sum as f64 / steps,
             cg_max_iterations: self.diag.cg_iter_max,
             cg_matvec_gbytes_per_s: if self.diag.cg_matvec_s > 0.0 {
                 self.diag.cg_matvec_bytes / self.diag.cg_matvec_s / 1e9
             } else {
                 0.0
             },
-            neighbours_per_particle: comm.sum_u64(self.domain.list.indices.len() as u64) as f64
-                / n.max(1) as f64,
+            neighbours_per_particle: neighbours,
             us_per_particle_step: us,
             snapshots: out.snapshots_written(),
             output_bytes: out.bytes_written,
