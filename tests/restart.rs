@@ -96,6 +96,21 @@ fn a_restarted_run_matches_the_uninterrupted_one_bit_for_bit() {
         assert_eq!(s["step"].last().copied(), Some(60.0));
         // The snapshot numbering continues.
         assert!(out.join("snapshots/snap_000005.h5").exists());
+        // The summary counts this run's seven steps, from the checkpoint's step and time.
+        let summary: toml::Table = std::fs::read_to_string(out.join("summary.toml"))
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert_eq!(summary["steps"].as_integer(), Some(7), "{summary}");
+        assert_eq!(summary["start_step"].as_integer(), Some(53), "{summary}");
+        let (t0, t1) = (
+            summary["start_time"].as_float().unwrap(),
+            summary["time"].as_float().unwrap(),
+        );
+        assert!(t0 > 0.0 && t1 > t0, "{summary}");
+        let wall = summary["wall_seconds"].as_float().unwrap();
+        let per = summary["wall_per_simulated_second"].as_float().unwrap();
+        assert!((per - wall / (t1 - t0)).abs() <= 1e-9 * per, "{summary}");
     }
 }
 
