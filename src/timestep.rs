@@ -96,7 +96,7 @@ impl DtLimits {
                 inf
             },
             capillary: t.capillary * capillary_time,
-            dt_max: t.dt_max,
+            dt_max: t.dt_max(),
         }
     }
 

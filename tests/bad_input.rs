@@ -28,7 +28,7 @@ fn every_bad_case_fixture_fails_with_its_exact_message_and_writes_nothing() {
     let dir = root().join("tests/bad_cases");
     // (fixture, the exact message after "Error: in case PATH: ", or after "Error: " where
     // the message does not name the case)
-    let fixtures: [(&str, bool, &str); 12] = [
+    let fixtures: [(&str, bool, &str); 13] = [
         (
             "malformed_toml",
             true,
@@ -83,6 +83,11 @@ fn every_bad_case_fixture_fails_with_its_exact_message_and_writes_nothing() {
             "no_particles",
             false,
             "the case generates no fluid particles: the regions do not cover any lattice site inside the domain (check region bounds against domain.lo/hi and particles.spacing)",
+        ),
+        (
+            "unbounded_step",
+            true,
+            "invalid case: `time.dt_max` is needed here: without gravity, viscosity or surface tension no limit bounds the step at rest (the CFL limit needs a speed)",
         ),
         (
             "bad_slip_face",

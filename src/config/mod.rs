@@ -246,6 +246,7 @@ impl Case {
         rules::regions(self)?;
         self.walls.validate(d)?;
         self.time.validate()?;
+        rules::rest_step_bounded(self)?;
         self.pressure.validate()?;
         self.collision.validate()?;
         self.parallel.validate()?;
@@ -482,5 +483,26 @@ mod tests {
             n += 1;
         }
         assert!(n > 10);
+    }
+
+    /// Without `time.dt_max` a case reads with no cap, writes none back, and its dt_min
+    /// default follows the step at rest.
+    #[test]
+    fn dt_max_is_optional() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/bubble_water_oil.toml");
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        let text: String = text
+            .lines()
+            .filter(|l| !l.starts_with("dt_max"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let case = Case::from_str_with(&text, &[]).expect("the seed case without dt_max");
+        assert_eq!(case.time.dt_max, None);
+        assert_eq!(case.time.dt_max(), f64::INFINITY);
+        assert_eq!(case.time.dt_min(6e-4), 6e-4 * 1e-4);
+        let written = case.to_toml().expect("to_toml");
+        assert!(!written.contains("dt_max"), "{written}");
+        let back = Case::from_str_with(&written, &[]).expect("reads back");
+        assert_eq!(back.time.dt_max, None);
     }
 }

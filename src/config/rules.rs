@@ -255,3 +255,29 @@ pub fn periodic(case: &Case) -> Result<(), CaseError> {
     }
     Ok(())
 }
+
+/// Without `time.dt_max`, some limit bounds the step at rest: gravity (the body-force limit),
+/// a viscosity (the viscous limit) or a surface tension (the capillary limit). The CFL limit
+/// alone leaves the first step unbounded.
+pub fn rest_step_bounded(case: &Case) -> Result<(), CaseError> {
+    if case.time.dt_max.is_some() {
+        return Ok(());
+    }
+    let f = &case.fluids;
+    let gravity = case.physics.gravity.iter().any(|&g| g != 0.0);
+    let viscous = f.iter().any(|a| !a.is_void() && a.viscosity > 0.0);
+    let tension = case.surface_tension.model != TensionModel::None
+        && (0..f.len()).filter(|&a| !f[a].is_void()).any(|a| {
+            f[a].surface_tension > 0.0
+                || (a + 1..f.len()).any(|b| !f[b].is_void() && case.pair_tension(a, b) > 0.0)
+        });
+    if gravity || viscous || tension {
+        return Ok(());
+    }
+    Err(inv(
+        "time.dt_max",
+        "is needed here: without gravity, viscosity or surface tension no limit bounds the \
+         step at rest (the CFL limit needs a speed)"
+            .to_string(),
+    ))
+}

@@ -9,8 +9,9 @@ use crate::error::CaseError;
 pub struct TimeCfg {
     /// End time [s].
     pub end: f64,
-    /// Upper bound of the time step [s].
-    pub dt_max: f64,
+    /// Upper bound of the time step [s]; none: the limits below alone choose the step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt_max: Option<f64>,
     /// Courant number: u_max dt / d_p <= cfl.
     #[serde(default = "default_cfl")]
     pub cfl: f64,
@@ -24,7 +25,8 @@ pub struct TimeCfg {
     /// pair of fluids with a tension (rho_light the lighter one's density; timestep.rs).
     #[serde(default = "default_capillary")]
     pub capillary: f64,
-    /// A time step below this stops the run as unstable [s]; default dt_max * 1e-4.
+    /// A time step below this stops the run as unstable [s]; default 1e-4 times the step
+    /// the limits give at rest.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dt_min: Option<f64>,
     /// Stop after this many steps even before `end` (benchmarks, equivalence tests).
@@ -49,10 +51,15 @@ fn default_capillary() -> f64 {
 }
 
 impl TimeCfg {
-    /// The time step below which the run stops as unstable [s] (`dt_min`, default
-    /// dt_max * 1e-4).
-    pub fn dt_min(&self) -> f64 {
-        self.dt_min.unwrap_or(self.dt_max * 1e-4)
+    /// The upper bound of the time step [s] (infinite where `dt_max` is unset).
+    pub fn dt_max(&self) -> f64 {
+        self.dt_max.unwrap_or(f64::INFINITY)
+    }
+
+    /// The time step below which the run stops as unstable [s] (`dt_min`, default 1e-4
+    /// times `rest_dt`, the step the limits give at rest: dt_max where it binds).
+    pub fn dt_min(&self, rest_dt: f64) -> f64 {
+        self.dt_min.unwrap_or(rest_dt * 1e-4)
     }
 
     pub fn validate(&self) -> Result<(), CaseError> {
@@ -68,7 +75,9 @@ impl TimeCfg {
             }
         };
         pos("end", self.end)?;
-        pos("dt_max", self.dt_max)?;
+        if let Some(m) = self.dt_max {
+            pos("dt_max", m)?;
+        }
         pos("cfl", self.cfl)?;
         pos("viscous", self.viscous)?;
         pos("body_force", self.body_force)?;
@@ -81,10 +90,10 @@ impl TimeCfg {
         }
         if let Some(m) = self.dt_min {
             pos("dt_min", m)?;
-            if m > self.dt_max {
+            if m > self.dt_max() {
                 return Err(inv(
                     "dt_min",
-                    format!("{m} is larger than time.dt_max {}", self.dt_max),
+                    format!("{m} is larger than time.dt_max {}", self.dt_max()),
                 ));
             }
         }

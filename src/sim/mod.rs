@@ -209,7 +209,11 @@ impl<const D: usize> Simulation<D> {
 
     /// The time step for the next step, and its limits.
     pub fn limits(&self, comm: &Comm) -> DtLimits {
-        let u_max = comm.max(self.state.fluid_max_speed());
+        self.limits_at(comm.max(self.state.fluid_max_speed()))
+    }
+
+    /// The limits with the fastest fluid particle at `u_max` (0: at rest, no CFL limit).
+    pub fn limits_at(&self, u_max: f64) -> DtLimits {
         DtLimits::new(
             &self.case.time,
             self.case.particles.spacing,

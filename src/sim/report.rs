@@ -348,14 +348,7 @@ impl<const D: usize> Simulation<D> {
             counts: scene_counts,
             lattice: self.state.lattice,
             consts: self.state.consts,
-            limits: DtLimits::new(
-                &self.case.time,
-                self.case.particles.spacing,
-                crate::timestep::capillary_time(&self.case),
-                0.0,
-                self.models.nu_max,
-                self.models.g.norm(),
-            ),
+            limits: self.limits_at(0.0),
             memory_bytes: (bytes_per_particle::<D>(nb) * n as f64) as usize,
             fluid_names: self
                 .case

@@ -143,7 +143,7 @@ impl<const D: usize> Simulation<D> {
         let mut sched = Schedule {
             end: t.end,
             max_steps: t.max_steps.unwrap_or(u64::MAX),
-            dt_min: t.dt_min(),
+            dt_min: t.dt_min(self.limits_at(0.0).dt()),
             interval,
             next_out: interval,
             ckpt_interval,
