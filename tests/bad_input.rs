@@ -28,7 +28,7 @@ fn every_bad_case_fixture_fails_with_its_exact_message_and_writes_nothing() {
     let dir = root().join("tests/bad_cases");
     // (fixture, the exact message after "Error: in case PATH: ", or after "Error: " where
     // the message does not name the case)
-    let fixtures: [(&str, bool, &str); 13] = [
+    let fixtures: [(&str, bool, &str); 14] = [
         (
             "malformed_toml",
             true,
@@ -88,6 +88,11 @@ fn every_bad_case_fixture_fails_with_its_exact_message_and_writes_nothing() {
             "unbounded_step",
             true,
             "invalid case: `time.dt_max` is needed here: without gravity, viscosity or surface tension no limit bounds the step at rest (the CFL limit needs a speed)",
+        ),
+        (
+            "step_below_dt_min",
+            false,
+            "invalid case: `time.dt_min` is 1.000e-7 s, above the step at rest, 2.000e-14 s, that the viscous limit sets: the run would stop at its first step. Check the case's viscosities, tensions and spacing, or lower time.dt_min",
         ),
         (
             "bad_slip_face",

@@ -25,8 +25,8 @@ pub struct TimeCfg {
     /// pair of fluids with a tension (rho_light the lighter one's density; timestep.rs).
     #[serde(default = "default_capillary")]
     pub capillary: f64,
-    /// A time step below this stops the run as unstable [s]; default 1e-4 times the step
-    /// the limits give at rest.
+    /// A time step below this stops the run as unstable [s]; default 1e-4 times dt_max, or
+    /// without dt_max 1e-4 times the step the limits give at rest.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dt_min: Option<f64>,
     /// Stop after this many steps even before `end` (benchmarks, equivalence tests).
@@ -57,9 +57,10 @@ impl TimeCfg {
     }
 
     /// The time step below which the run stops as unstable [s] (`dt_min`, default 1e-4
-    /// times `rest_dt`, the step the limits give at rest: dt_max where it binds).
+    /// times dt_max, or without dt_max 1e-4 times `rest_dt`, the step the limits give at
+    /// rest).
     pub fn dt_min(&self, rest_dt: f64) -> f64 {
-        self.dt_min.unwrap_or(rest_dt * 1e-4)
+        self.dt_min.unwrap_or(1e-4 * self.dt_max.unwrap_or(rest_dt))
     }
 
     pub fn validate(&self) -> Result<(), CaseError> {

@@ -44,6 +44,7 @@ impl<const D: usize> Simulation<D> {
     /// Builds the case's particles and distributes them over the ranks of `comm` in
     /// balanced z-slabs. Collective.
     pub fn new(case: Case, comm: &Comm) -> Result<Simulation<D>, SimError> {
+        rest_step_above_dt_min(&case)?;
         let scene = Scene::<D>::build(&case)?;
         let lattice = scene.lattice;
         let dp = case.particles.spacing;
@@ -401,4 +402,40 @@ fn build_tension<const D: usize>(
     } else {
         None
     }
+}
+
+/// The step the limits give at rest is not below `time.dt_min`: such a case would stop at
+/// its first step as a blow-up. Refused before anything is built, naming the limit.
+fn rest_step_above_dt_min(case: &Case) -> Result<(), SimError> {
+    let t = &case.time;
+    let g = case
+        .physics
+        .gravity
+        .iter()
+        .map(|x| x * x)
+        .sum::<f64>()
+        .sqrt();
+    let nu = crate::timestep::viscous_nu(&case.fluids, case.physics.viscosity_mean);
+    let limits = crate::timestep::DtLimits::new(
+        t,
+        case.particles.spacing,
+        crate::timestep::capillary_time(case),
+        0.0,
+        nu,
+        g,
+    );
+    let (dt, min) = (limits.dt(), t.dt_min(limits.dt()));
+    if dt >= min {
+        return Ok(());
+    }
+    Err(crate::error::CaseError::Invalid {
+        key: "time.dt_min".into(),
+        msg: format!(
+            "is {min:.3e} s, above the step at rest, {dt:.3e} s, that the {} limit sets: \
+             the run would stop at its first step. Check the case's viscosities, tensions and \
+             spacing, or lower time.dt_min",
+            limits.binding()
+        ),
+    }
+    .into())
 }

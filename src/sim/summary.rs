@@ -29,6 +29,11 @@ pub struct Summary {
     pub cg_max_iterations: usize,
     pub cg_matvec_gbytes_per_s: f64,
     pub neighbours_per_particle: f64,
+    /// The share of the neighbour pairs in the rows of wall particles (dummies have none):
+    /// about the walls' share of the search and of the neighbour loops.
+    pub wall_pair_share: f64,
+    /// Wall and dummy particles per fluid particle.
+    pub boundary_per_fluid: f64,
     /// Microseconds per particle-step, by phase key, plus "total" and "non_pressure".
     pub us_per_particle_step: std::collections::BTreeMap<String, f64>,
     pub snapshots: usize,
@@ -239,6 +244,12 @@ impl<const D: usize> Simulation<D> {
         let neighbours =
             comm.sum_u64(self.domain.list.indices.len() as u64) as f64 / n.max(1) as f64;
         let span = self.clock.time - start_time;
+        let list = &self.domain.list;
+        let wall_pairs: u64 = (0..self.state.p.n_owned)
+            .filter(|&i| self.state.p.kind[i] == Kind::Wall)
+            .map(|i| list.of(i).len() as u64)
+            .sum();
+        let wall_pairs = comm.sum_u64(wall_pairs) as f64;
         Summary {
             wall_seconds: wall,
             steps: run_steps,
@@ -259,6 +270,8 @@ impl<const D: usize> Simulation<D> {
                 0.0
             },
             neighbours_per_particle: neighbours,
+            wall_pair_share: wall_pairs / (neighbours * n as f64).max(1.0),
+            boundary_per_fluid: (n - nf) as f64 / nf.max(1) as f64,
             us_per_particle_step: us,
             snapshots: out.snapshots_written(),
             output_bytes: out.bytes_written,
