@@ -7,7 +7,9 @@
 //!   built (the predicted positions of the last step; the next predictor reads neighbours
 //!   through that list);
 //! - attributes `time`, `step`, `next_output` (time of the next snapshot), `next_checkpoint`,
-//!   `snapshots` (snapshots written so far, the next one's index);
+//!   `snapshots` (snapshots written so far, the next one's index), `acceleration_max` (the
+//!   last correction's largest acceleration, for the `time.acceleration` limit of the next
+//!   step; 0 where a checkpoint of an older build lacks it);
 //! - `area0` (seed eq. 16's A0 per fluid pair) and `case_toml` (the case as run).
 //!
 //! Each rank reads one contiguous share of the rows (`share_of`: 1/size of the file) and
@@ -28,6 +30,7 @@ pub struct Checkpoint {
     pub step: u64,
     pub next_output: f64,
     pub next_checkpoint: f64,
+    pub acceleration_max: f64,
     pub snapshots: u64,
     pub area0: Vec<u64>,
     pub case_toml: String,
@@ -119,6 +122,7 @@ impl Checkpoint {
         let step = attr_u64("step")?;
         let next_output = attr_f64("next_output")?;
         let next_checkpoint = attr_f64("next_checkpoint")?;
+        let acceleration_max = attr_f64("acceleration_max").unwrap_or(0.0);
         let snapshots = attr_u64("snapshots")?;
         let pos = f
             .dataset("search_position")
@@ -154,6 +158,7 @@ impl Checkpoint {
             step,
             next_output,
             next_checkpoint,
+            acceleration_max,
             snapshots,
             area0,
             case_toml: String::from_utf8_lossy(&case).into_owned(),

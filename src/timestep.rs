@@ -15,6 +15,10 @@ pub struct DtLimits {
     /// capillary sqrt(rho_light d_p^3 / (2 pi sigma)), the smallest over the fluid pairs
     /// with a tension; infinite without surface tension.
     pub capillary: f64,
+    /// acceleration sqrt(d_p / a_max), a_max the largest velocity change per unit time that
+    /// the last pressure correction gave a fluid particle (`time.acceleration`; infinite
+    /// when unset or at rest).
+    pub acceleration: f64,
     pub dt_max: f64,
 }
 
@@ -96,8 +100,20 @@ impl DtLimits {
                 inf
             },
             capillary: t.capillary * capillary_time,
+            acceleration: inf,
             dt_max: t.dt_max(),
         }
+    }
+
+    /// With the acceleration limit of `[time]`, where it is set, for the largest pressure
+    /// acceleration `a_max` of the last step at spacing `dp`.
+    pub fn with_acceleration(mut self, t: &TimeCfg, dp: f64, a_max: f64) -> DtLimits {
+        if let Some(c) = t.acceleration {
+            if a_max > 0.0 {
+                self.acceleration = c * (dp / a_max).sqrt();
+            }
+        }
+        self
     }
 
     pub fn dt(&self) -> f64 {
@@ -105,6 +121,7 @@ impl DtLimits {
             .min(self.viscous)
             .min(self.body_force)
             .min(self.capillary)
+            .min(self.acceleration)
             .min(self.dt_max)
     }
 
@@ -119,6 +136,8 @@ impl DtLimits {
             "viscous"
         } else if dt == self.capillary {
             "capillary"
+        } else if dt == self.acceleration {
+            "acceleration"
         } else {
             "body force"
         }

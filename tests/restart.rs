@@ -271,3 +271,32 @@ fn a_run_resumed_in_place_continues_its_own_output() {
         "{text}"
     );
 }
+
+#[test]
+fn a_restart_keeps_the_acceleration_limit_of_its_step() {
+    // The acceleration limit reads the last correction's largest acceleration: the
+    // checkpoint carries it, so the first step after the restart is the uninterrupted one's
+    // (a dam break whose step it holds at about 2e-4 s from its second step on, under
+    // dt_max = 1e-3 s).
+    let sets = [
+        "time.max_steps=40",
+        "time.end=1",
+        "time.acceleration=0.02",
+        "output.checkpoint_interval=0.005",
+        "output.interval=0.005",
+    ];
+    let full = out_dir("restart_accel_full");
+    run_case("dam_break_2d.toml", &full, &sets);
+    let s = read_stats(&full);
+    assert!(
+        s["dt"].iter().skip(2).all(|&dt| dt < 5e-4),
+        "the acceleration limit does not hold the step: {:?}",
+        s["dt"]
+    );
+    let ck = checkpoints(&full);
+    assert!(ck.len() == 2, "{ck:?}");
+    let out = out_dir("restart_accel_np2");
+    let (ok, text) = restart(2, "dam_break_2d.toml", &ck[0], &out, &sets);
+    assert!(ok, "{text}");
+    last_snapshot_equal(&full, &out);
+}

@@ -25,6 +25,10 @@ pub struct TimeCfg {
     /// pair of fluids with a tension (rho_light the lighter one's density; timestep.rs).
     #[serde(default = "default_capillary")]
     pub capillary: f64,
+    /// Acceleration number: dt <= acceleration * sqrt(d_p / a_max), a_max the largest
+    /// velocity change per unit time of the last pressure correction; default none (off).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub acceleration: Option<f64>,
     /// A time step below this stops the run as unstable [s]; default 1e-4 times dt_max, or
     /// without dt_max 1e-4 times the step the limits give at rest.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -83,6 +87,9 @@ impl TimeCfg {
         pos("viscous", self.viscous)?;
         pos("body_force", self.body_force)?;
         pos("capillary", self.capillary)?;
+        if let Some(a) = self.acceleration {
+            pos("acceleration", a)?;
+        }
         if self.cfl > 1.0 {
             return Err(inv(
                 "cfl",

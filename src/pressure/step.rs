@@ -45,6 +45,9 @@ pub(crate) struct PressureStep {
     pub(crate) closed_domain: bool,
     /// Negative pressures are set to zero (`pressure.clamp_negative`).
     pub(crate) clamp_negative: bool,
+    /// The largest velocity change of an owned fluid particle in the last correction, over
+    /// its step [m/s^2] (this rank's; the acceleration limit of the step).
+    pub(crate) accel_max: f64,
 }
 
 /// What the pressure step reads of the particle state.
@@ -246,10 +249,13 @@ impl PressureStep {
                     };
                 });
             let (vel, pos) = (&mut p.vel[..n_owned], &mut p.pos[..n_owned]);
+            let mut du2 = 0.0f64;
             for ((v, x), du) in vel.iter_mut().zip(pos.iter_mut()).zip(&scratch[..n_owned]) {
                 *v += du;
                 *x += du * dt;
+                du2 = du2.max(du.norm_squared());
             }
+            self.accel_max = du2.sqrt() / dt;
         });
     }
 

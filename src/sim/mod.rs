@@ -209,7 +209,12 @@ impl<const D: usize> Simulation<D> {
 
     /// The time step for the next step, and its limits.
     pub fn limits(&self, comm: &Comm) -> DtLimits {
-        self.limits_at(comm.max(self.state.fluid_max_speed()))
+        let limits = self.limits_at(comm.max(self.state.fluid_max_speed()));
+        if self.case.time.acceleration.is_none() {
+            return limits;
+        }
+        let a = comm.max(self.pressure.accel_max);
+        limits.with_acceleration(&self.case.time, self.case.particles.spacing, a)
     }
 
     /// The limits with the fastest fluid particle at `u_max` (0: at rest, no CFL limit).

@@ -124,6 +124,7 @@ impl<const D: usize> Simulation<D> {
             attrs_f64: vec![
                 ("next_output", next_output),
                 ("next_checkpoint", next_checkpoint),
+                ("acceleration_max", comm.max(self.pressure.accel_max)),
             ],
             attrs_u64: vec![("snapshots", out.snapshot_count() as u64)],
             area0,
@@ -197,6 +198,7 @@ impl<const D: usize> Simulation<D> {
         self.clock.time = ck.time;
         self.clock.step = ck.step;
         self.diag.area0 = ck.area0.clone();
+        self.pressure.accel_max = ck.acceleration_max;
         self.clock.resume = Some(Resume {
             next_output: ck.next_output,
             next_checkpoint: ck.next_checkpoint,

@@ -297,6 +297,7 @@ fn build_pressure<const D: usize>(
             wall_fluid_density,
         },
         precond: case.pressure.preconditioner,
+        accel_max: 0.0,
         boxes: pressure::Boxes {
             dim: D,
             keys: Vec::new(),
