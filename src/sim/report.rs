@@ -17,6 +17,8 @@ pub struct CaseReport {
     pub lattice: Lattice,
     pub consts: LatticeConstants,
     pub limits: DtLimits,
+    /// `time.acceleration`, where the case sets it (no figure at rest).
+    pub acceleration: Option<f64>,
     pub memory_bytes: usize,
     pub fluid_names: Vec<String>,
     pub particle_volume: f64,
@@ -309,6 +311,9 @@ impl CaseReport {
         println!("  viscous                {}", show(l.viscous));
         println!("  body force             {}", show(l.body_force));
         println!("  capillary              {}", show(l.capillary));
+        if let Some(a) = self.acceleration {
+            println!("  acceleration {a} sqrt(d_p / a_max), from the pressure correction (at rest: none)");
+        }
         println!("  dt_max                 {}", show(l.dt_max));
         println!(
             "  derived dt             {} (set by {})",
@@ -349,6 +354,7 @@ impl<const D: usize> Simulation<D> {
             lattice: self.state.lattice,
             consts: self.state.consts,
             limits: self.limits_at(0.0),
+            acceleration: self.case.time.acceleration,
             memory_bytes: (bytes_per_particle::<D>(nb) * n as f64) as usize,
             fluid_names: self
                 .case
