@@ -4,7 +4,8 @@ usage: python3 scripts/perf/bench_table.py [--csv FILE] [--stream T=GBS,...] DIR
 
 Each DIR is named <case>_<d_p>_<threads>t or <case>_<d_p>_<threads>t<ranks>r. --stream gives
 the STREAM triad bandwidth per thread count (e.g. 1=14.1,2=21.6), for the matrix-vector
-product's share of it (a rank count R of one thread each is read against R threads).
+product's share of it. On R ranks the GB/s column is rank 0's; the share counts R times it
+against the STREAM of R x threads.
 Standard library only, so the benchmark needs no virtual environment.
 """
 import csv
@@ -75,7 +76,7 @@ def main(argv):
     share = []
     for r in rows:
         s = stream.get(r[2] * r[3])
-        share.append(100.0 * r[gbs] / s if s else float("nan"))
+        share.append(100.0 * r[3] * r[gbs] / s if s else float("nan"))
     head = ["case", "d_p", "threads", "ranks"] + [c[0] for c in COLUMNS] + ["%STREAM"]
     text = [[r[0], r[1], str(r[2]), str(r[3])]
             + [f.format(v) for (_, _, f), v in zip(COLUMNS, r[4:])] + [f"{p:.0f}"]
@@ -84,7 +85,8 @@ def main(argv):
     print("medians; times in us per particle-step (all particles: fluid, wall, dummy);")
     print("per_fluid: the whole step per fluid particle-step; nb: neighbours per particle;")
     print("ns/pair: the search, and the neighbour loops (explicit, collision, density,")
-    print("assembly, correct), per neighbour pair; GB/s: the CG's matrix-vector product;")
+    print("assembly, correct), per neighbour pair; GB/s: the CG's matrix-vector product")
+    print("(rank 0's on several ranks; %STREAM counts every rank's);")
     print("wall_s/sim_s: wall seconds per simulated second")
     if stream:
         print("STREAM triad [GB/s]: " + ", ".join(f"{k} thread(s) {v:.1f}" for k, v in sorted(stream.items())))
