@@ -352,9 +352,9 @@ pub fn build_list<const D: usize>(
                     counts.push(0);
                     continue;
                 }
-                // The ranges are found once (one per row of cells: 9 in 3D, at most 64 kept
+                // The ranges are found once (one per row of cells: 9 in 3D, at most 16 kept
                 // here, more are found again), then scanned.
-                let mut ranges = [(0usize, 0usize); 64];
+                let mut ranges = [(0usize, 0usize); 16];
                 let (mut nrange, mut ncand) = (0, 0);
                 grid.for_each_range_within(&pi, radius, |s, e| {
                     if nrange < ranges.len() {

@@ -37,7 +37,7 @@ fn every_bad_case_fixture_fails_with_its_exact_message_and_writes_nothing() {
         (
             "unknown_key",
             true,
-            "case file is not valid: unknown field `d_tmax`, expected one of `end`, `dt_max`, `cfl`, `viscous`, `body_force`, `capillary`, `dt_min`, `max_steps`, `max_speed`\nin `time`\n",
+            "case file is not valid: unknown field `d_tmax`, expected one of `end`, `dt_max`, `cfl`, `viscous`, `body_force`, `capillary`, `acceleration`, `dt_min`, `max_steps`, `max_speed`\nin `time`\n",
         ),
         (
             "wrong_type",
