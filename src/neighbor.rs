@@ -427,17 +427,22 @@ mod tests {
         }
     }
 
-    /// Random points in 2D, with the list's radius at the grid's and above it: the same
-    /// set as a brute-force search.
-    #[test]
-    fn matches_brute_force_2d() {
-        let mut s = 987u64;
-        let mut rnd = || {
+    /// A reproducible uniform generator on [0, 1) (a 64-bit LCG).
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed;
+        move || {
             s = s
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        }
+    }
+
+    /// Random points in 2D, with the list's radius at the grid's and above it: the same
+    /// set as a brute-force search.
+    #[test]
+    fn matches_brute_force_2d() {
+        let mut rnd = uniform(987);
         let pos: Vec<Vector<2>> = (0..800)
             .map(|_| Vector::<2>::new(3.0 * rnd() - 1.0, rnd()))
             .collect();
@@ -460,13 +465,7 @@ mod tests {
     #[test]
     fn matches_brute_force() {
         let mut pos = Vec::new();
-        let mut s = 12345u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(12345);
         for _ in 0..600 {
             pos.push(Vector::<3>::new(rnd(), 2.0 * rnd(), rnd()));
         }
