@@ -166,17 +166,6 @@ impl<const D: usize> CellGrid<D> {
         idx as u32
     }
 
-    /// Calls `f(j)` for every particle j in the cells that reach within the grid's radius
-    /// of point `p`.
-    #[inline(always)]
-    pub fn for_each_candidate(&self, p: &Vector<D>, mut f: impl FnMut(u32)) {
-        self.for_each_range(p, |s, e| {
-            for &j in &self.sorted[s..e] {
-                f(j);
-            }
-        });
-    }
-
     /// Writes the candidates `sorted[s..e]` to `out` from `end` on and returns the end past
     /// those closer to `p` than sqrt(r2) (other than `me`): branch-free, every candidate is
     /// written and only the kept ones are passed. `out` has room for all of them.
@@ -211,13 +200,7 @@ impl<const D: usize> CellGrid<D> {
     }
 
     /// Calls `f(s, e)` for each contiguous range `sorted[s..e]` of the cells that reach
-    /// within the grid's radius of point `p`.
-    #[inline(always)]
-    pub fn for_each_range(&self, p: &Vector<D>, f: impl FnMut(usize, usize)) {
-        self.for_each_range_within(p, self.radius, f);
-    }
-
-    /// `for_each_range` for the cells within `radius` of `p`.
+    /// within `radius` of point `p` (`for_each_run`).
     #[inline(always)]
     fn for_each_range_within(&self, p: &Vector<D>, radius: f64, mut f: impl FnMut(usize, usize)) {
         self.for_each_run(p, radius, |a, b| {
