@@ -92,11 +92,7 @@ mod tests {
         let kind = vec![Kind::Fluid, Kind::Fluid];
         let rho = vec![1000.0, rho1];
         let (fluid, gas) = (vec![0, 0], vec![false]);
-        let list = NeighborList {
-            offsets: vec![0, 1, 2],
-            indices: vec![1, 0],
-            radius: 2.0,
-        };
+        let list = NeighborList::from_rows(&[vec![1], vec![0]], 2.0);
         let col = Collision {
             distance: 0.8,
             restitution: 0.2,

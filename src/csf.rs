@@ -106,6 +106,80 @@ impl Csf {
         g * (D as f64 / self.n0)
     }
 
+    /// The colour gradients of owned particle i for every phase of `energies`, in one
+    /// walk of its neighbours: `out[k]` is `normal(energies[k].0, i, ..)` bit for bit (each
+    /// gradient gets the same terms in the same order). `normals_begin`, `normals_pair` for
+    /// each neighbour within r_e in the list's order, `normals_finish`: forces/ walks the
+    /// neighbours once for these and the viscous sum together.
+    #[inline(always)]
+    pub fn normals_into<const D: usize>(
+        &self,
+        i: usize,
+        pos: &[Vector<D>],
+        kind: &[Kind],
+        fluid: &[i32],
+        list: &NeighborList,
+        out: &mut [Vector<D>],
+    ) {
+        let pi = self.normals_begin(i, fluid, out);
+        list.for_each_within(i, pos, self.re, |j, rij, r2, w| {
+            self.normals_pair(pi, j, rij, r2, w, kind, fluid, out)
+        });
+        self.normals_finish(out);
+    }
+
+    /// Zeroes the gradients of owned particle i; returns its phase.
+    #[inline(always)]
+    pub fn normals_begin<const D: usize>(
+        &self,
+        i: usize,
+        fluid: &[i32],
+        out: &mut [Vector<D>],
+    ) -> usize {
+        out.fill(Vector::<D>::zeros());
+        self.phase[fluid[i] as usize]
+    }
+
+    /// Adds neighbour j of a particle of phase `pi` to the gradients. A neighbour of the
+    /// same phase, or a wall or dummy (which takes the colour of the particle that looks at
+    /// it), adds to none of them.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub fn normals_pair<const D: usize>(
+        &self,
+        pi: usize,
+        j: usize,
+        rij: Vector<D>,
+        r2: f64,
+        w: f64,
+        kind: &[Kind],
+        fluid: &[i32],
+        out: &mut [Vector<D>],
+    ) {
+        if kind[j] != Kind::Fluid {
+            return;
+        }
+        let pj = self.phase[fluid[j] as usize];
+        if pj == pi {
+            return;
+        }
+        for (g, &(a, _)) in out.iter_mut().zip(&self.energies) {
+            let ci = (pi == a) as i32 as f64;
+            let cj = (pj == a) as i32 as f64;
+            if cj != ci {
+                *g += rij * ((cj - ci) * w / r2);
+            }
+        }
+    }
+
+    /// Scales the finished sums to the gradients.
+    #[inline(always)]
+    pub fn normals_finish<const D: usize>(&self, out: &mut [Vector<D>]) {
+        for g in out.iter_mut() {
+            *g *= D as f64 / self.n0;
+        }
+    }
+
     /// Whether a normal is reliable enough to take part in the curvature.
     #[inline(always)]
     fn reliable<const D: usize>(&self, n: &Vector<D>) -> bool {

@@ -5,12 +5,21 @@ use rayon::prelude::*;
 
 use crate::Vector;
 
-/// Neighbours of owned particle i are `indices[offsets[i]..offsets[i + 1]]`, cell by cell
-/// in a fixed order and by increasing global id within each cell (see `CellGrid::build`).
+/// Rows of the list per chunk of owned particles (`NeighborList::chunks`).
+const ROWS: usize = 1024;
+
+/// Neighbours of owned particle i are `of(i)`, cell by cell in a fixed order and by
+/// increasing global id within each cell (see `CellGrid::build`). The rows of owned
+/// particles [c ROWS, (c + 1) ROWS) lie in `chunks[c]`, each chunk built by one task; the
+/// chunks keep their memory from one search to the next (no fresh pages to fault in, no
+/// serial copy into one array).
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
-    pub offsets: Vec<usize>,
-    pub indices: Vec<u32>,
+    chunks: Vec<Vec<u32>>,
+    /// Where row i lies in its chunk: `chunks[i / ROWS][bounds[i][0]..bounds[i][1]]`.
+    bounds: Vec<[u32; 2]>,
+    /// Neighbours in all rows.
+    pairs: usize,
     /// Search radius the list was built with [m].
     pub radius: f64,
 }
@@ -18,7 +27,31 @@ pub struct NeighborList {
 impl NeighborList {
     #[inline(always)]
     pub fn of(&self, i: usize) -> &[u32] {
-        &self.indices[self.offsets[i]..self.offsets[i + 1]]
+        let [s, e] = self.bounds[i];
+        &self.chunks[i / ROWS][s as usize..e as usize]
+    }
+
+    /// The list with the given rows (tests and small problems).
+    pub fn from_rows(rows: &[Vec<u32>], radius: f64) -> NeighborList {
+        let mut list = NeighborList {
+            radius,
+            ..NeighborList::default()
+        };
+        for (c, block) in rows.chunks(ROWS).enumerate() {
+            list.chunks.push(Vec::new());
+            for row in block {
+                let s = list.chunks[c].len() as u32;
+                list.chunks[c].extend_from_slice(row);
+                list.bounds.push([s, list.chunks[c].len() as u32]);
+                list.pairs += row.len();
+            }
+        }
+        list
+    }
+
+    /// Neighbours in all rows (each pair counted in both rows where both have one).
+    pub fn pairs(&self) -> usize {
+        self.pairs
     }
 
     /// Calls `f(j, r_ij, |r_ij|^2, w_ij)` for every neighbour j of i closer than `re`, with
@@ -82,6 +115,8 @@ pub struct CellGrid<const D: usize> {
     /// gathering them by index, and their distances vectorise.
     sorted_at: [Vec<f64>; D],
     cell_of: Vec<u32>,
+    /// Scratch of the counting sort.
+    fill: Vec<u32>,
 }
 
 impl<const D: usize> CellGrid<D> {
@@ -91,6 +126,29 @@ impl<const D: usize> CellGrid<D> {
     /// id, so a neighbour list visits the same neighbours in the same order on any number of
     /// ranks and the sums over neighbours are bit-identical.
     pub fn build(pos: &[Vector<D>], ids: &[u64], radius: f64) -> CellGrid<D> {
+        let mut grid = CellGrid::empty();
+        grid.rebuild(pos, ids, radius);
+        grid
+    }
+
+    /// A grid of no particles, to be `rebuild`.
+    pub fn empty() -> CellGrid<D> {
+        CellGrid {
+            origin: [0; D],
+            cell: [1.0; D],
+            inv_cell: [1.0; D],
+            radius: 0.0,
+            dims: [1; D],
+            start: vec![0, 0],
+            sorted: Vec::new(),
+            sorted_at: std::array::from_fn(|_| Vec::new()),
+            cell_of: Vec::new(),
+            fill: Vec::new(),
+        }
+    }
+
+    /// `build` again over new positions, in the memory of the last one.
+    pub fn rebuild(&mut self, pos: &[Vector<D>], ids: &[u64], radius: f64) {
         let cell: [f64; D] = std::array::from_fn(|k| radius / SUB[usize::from(k > 0)]);
         let inv_cell = cell.map(|h| 1.0 / h);
         let mut lo = [i64::MAX; D];
@@ -111,39 +169,40 @@ impl<const D: usize> CellGrid<D> {
             dims[k] = (hi[k] - lo[k]) as usize + 1;
         }
         let ncell: usize = dims.iter().product();
-        let mut grid = CellGrid {
-            origin: lo,
-            cell,
-            inv_cell,
-            radius,
-            dims,
-            start: vec![0; ncell + 1],
-            sorted: vec![0; pos.len()],
-            sorted_at: std::array::from_fn(|_| Vec::new()),
-            cell_of: vec![0; pos.len()],
-        };
-        grid.cell_of = pos.par_iter().map(|p| grid.cell_index(p)).collect();
-        for &c in &grid.cell_of {
-            grid.start[c as usize + 1] += 1;
+        self.origin = lo;
+        self.cell = cell;
+        self.inv_cell = inv_cell;
+        self.radius = radius;
+        self.dims = dims;
+        let mut cell_of = std::mem::take(&mut self.cell_of);
+        cell_of.clear();
+        cell_of.par_extend(pos.par_iter().map(|p| self.cell_index(p)));
+        self.cell_of = cell_of;
+        self.start.clear();
+        self.start.resize(ncell + 1, 0);
+        for &c in &self.cell_of {
+            self.start[c as usize + 1] += 1;
         }
         for c in 0..ncell {
-            grid.start[c + 1] += grid.start[c];
+            self.start[c + 1] += self.start[c];
         }
-        let mut fill = grid.start.clone();
-        for (i, &c) in grid.cell_of.iter().enumerate() {
-            grid.sorted[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.start);
+        self.sorted.resize(pos.len(), 0);
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            self.sorted[self.fill[c as usize] as usize] = i as u32;
+            self.fill[c as usize] += 1;
         }
         for c in 0..ncell {
-            let (a, b) = (grid.start[c] as usize, grid.start[c + 1] as usize);
+            let (a, b) = (self.start[c] as usize, self.start[c + 1] as usize);
             if b - a > 1 {
-                grid.sorted[a..b].sort_by_key(|&j| ids[j as usize]);
+                self.sorted[a..b].sort_by_key(|&j| ids[j as usize]);
             }
         }
-        let sorted = &grid.sorted;
-        grid.sorted_at =
-            std::array::from_fn(|a| sorted.par_iter().map(|&j| pos[j as usize][a]).collect());
-        grid
+        for (a, at) in self.sorted_at.iter_mut().enumerate() {
+            at.clear();
+            at.par_extend(self.sorted.par_iter().map(|&j| pos[j as usize][a]));
+        }
     }
 
     #[inline(always)]
@@ -319,22 +378,26 @@ pub fn build_list<const D: usize>(
     list: &mut NeighborList,
     needs_row: impl Fn(usize) -> bool + Sync,
 ) {
-    const CHUNK: usize = 1024;
     let r2 = radius * radius;
-    let nchunk = n_owned.div_ceil(CHUNK);
-    let parts: Vec<(Vec<u32>, Vec<u32>)> = (0..nchunk)
-        .into_par_iter()
-        .map(|c| {
-            let lo = c * CHUNK;
-            let hi = (lo + CHUNK).min(n_owned);
-            let mut counts = Vec::with_capacity(hi - lo);
-            let mut idx = Vec::with_capacity((hi - lo) * 64);
-            for (i, &pi) in pos.iter().enumerate().take(hi).skip(lo) {
-                let before = idx.len();
+    let nchunk = n_owned.div_ceil(ROWS);
+    list.chunks.resize_with(nchunk, Vec::new);
+    list.bounds.resize(n_owned, [0, 0]);
+    let pairs: usize = list
+        .chunks
+        .par_iter_mut()
+        .zip(list.bounds.par_chunks_mut(ROWS))
+        .enumerate()
+        .map(|(c, (buf, bounds))| {
+            let lo = c * ROWS;
+            // The buffer only grows: entries past the last row are stale and never read.
+            let mut end = 0usize;
+            for (b, i) in bounds.iter_mut().zip(lo..) {
+                let before = end;
                 if !needs_row(i) {
-                    counts.push(0);
+                    *b = [before as u32; 2];
                     continue;
                 }
+                let pi = pos[i];
                 // The ranges are found once (one per row of cells: 9 in 3D, at most 16 kept
                 // here, more are found again), then scanned.
                 let mut ranges = [(0usize, 0usize); 16];
@@ -346,38 +409,25 @@ pub fn build_list<const D: usize>(
                     nrange += 1;
                     ncand += e - s;
                 });
-                idx.resize(before + ncand, 0);
-                let mut end = before;
+                if buf.len() < before + ncand {
+                    buf.resize((before + ncand).max(2 * buf.len()), 0);
+                }
                 let me = i as u32;
                 if nrange <= ranges.len() {
                     for &(s, e) in &ranges[..nrange] {
-                        end = grid.scan((s, e), &pi, r2, me, &mut idx, end);
+                        end = grid.scan((s, e), &pi, r2, me, buf, end);
                     }
                 } else {
                     grid.for_each_range_within(&pi, radius, |s, e| {
-                        end = grid.scan((s, e), &pi, r2, me, &mut idx, end);
+                        end = grid.scan((s, e), &pi, r2, me, buf, end);
                     });
                 }
-                idx.truncate(end);
-                counts.push((end - before) as u32);
+                *b = [before as u32, end as u32];
             }
-            (counts, idx)
+            end
         })
-        .collect();
-    list.offsets.clear();
-    list.offsets.reserve(n_owned + 1);
-    list.offsets.push(0);
-    list.indices.clear();
-    let total: usize = parts.iter().map(|p| p.1.len()).sum();
-    list.indices.reserve(total);
-    let mut acc = 0usize;
-    for (counts, idx) in &parts {
-        for &c in counts {
-            acc += c as usize;
-            list.offsets.push(acc);
-        }
-        list.indices.extend_from_slice(idx);
-    }
+        .sum();
+    list.pairs = pairs;
     list.radius = radius;
 }
 

@@ -47,7 +47,81 @@ pub enum ViscosityModel {
     Laplacian(ViscosityMean, ViscousStress, f64),
 }
 
+/// The Laplacian's sum over the neighbours of one owned particle, term by term: `begin`,
+/// `pair` for each neighbour within r_e in the list's order, `finish`. `acceleration` walks
+/// the neighbours for it alone; forces/ walks them once for it and the CSF normals together
+/// (the same terms in the same order: the same bits).
+#[derive(Debug, Clone, Copy)]
+pub struct LaplacianSum<const D: usize> {
+    a: Vector<D>,
+    varies: bool,
+    mu_i: f64,
+    ui: Vector<D>,
+}
+
 impl ViscosityModel {
+    /// The sum of owned particle i, started; None where its acceleration is zero without
+    /// one (no viscosity of its own under the harmonic mean and the Laplacian stress).
+    #[inline(always)]
+    pub fn begin<const D: usize>(
+        self,
+        i: usize,
+        v: &ParticleView<'_, D>,
+    ) -> Option<LaplacianSum<D>> {
+        let ViscosityModel::Laplacian(mean, stress, _) = self;
+        let mu_i = v.mu[i];
+        if mu_i == 0.0 && mean == ViscosityMean::Harmonic && stress != ViscousStress::Full {
+            return None;
+        }
+        Some(LaplacianSum {
+            a: Vector::<D>::zeros(),
+            varies: false,
+            mu_i,
+            ui: v.vel[i],
+        })
+    }
+
+    /// Adds neighbour j (within r_e, weight w) to the sum.
+    #[inline(always)]
+    pub fn pair<const D: usize>(
+        self,
+        s: &mut LaplacianSum<D>,
+        j: usize,
+        w: f64,
+        v: &ParticleView<'_, D>,
+        walls: &WallFriction<D>,
+    ) {
+        let ViscosityModel::Laplacian(mean, stress, _) = self;
+        if v.kind[j] == Kind::Fluid {
+            s.a += (v.vel[j] - s.ui) * (mean.of(s.mu_i, v.mu[j]) * w);
+            s.varies |= stress == ViscousStress::Full && v.mu[j] != s.mu_i;
+        } else {
+            s.a += walls.difference(&v.pos[j], v.vel[j], s.ui) * (s.mu_i * w);
+        }
+    }
+
+    /// The viscous acceleration of owned particle i from its finished sum.
+    #[inline(always)]
+    pub fn finish<const D: usize>(
+        self,
+        i: usize,
+        s: Option<LaplacianSum<D>>,
+        v: &ParticleView<'_, D>,
+        c_lap: f64,
+        re: f64,
+    ) -> Vector<D> {
+        let ViscosityModel::Laplacian(_, stress, n0) = self;
+        let Some(s) = s else {
+            return Vector::<D>::zeros();
+        };
+        let a = s.a * (c_lap / v.rho[i]);
+        if stress == ViscousStress::Full && s.varies {
+            a + Self::transpose_term(i, v, re, n0)
+        } else {
+            a
+        }
+    }
+
     /// Viscous acceleration of owned particle i.
     #[inline(always)]
     pub fn acceleration<const D: usize>(
@@ -58,33 +132,12 @@ impl ViscosityModel {
         re: f64,
         walls: &WallFriction<D>,
     ) -> Vector<D> {
-        let (pos, vel, kind, mu, rho, list) = (v.pos, v.vel, v.kind, v.mu, v.rho, v.list);
-        match self {
-            ViscosityModel::Laplacian(mean, stress, n0) => {
-                let mu_i = mu[i];
-                let full = stress == ViscousStress::Full;
-                if mu_i == 0.0 && mean == ViscosityMean::Harmonic && !full {
-                    return Vector::<D>::zeros();
-                }
-                let ui = vel[i];
-                let mut a = Vector::<D>::zeros();
-                let mut varies = false;
-                list.for_each_within(i, pos, re, |j, _, _, w| {
-                    if kind[j] == Kind::Fluid {
-                        a += (vel[j] - ui) * (mean.of(mu_i, mu[j]) * w);
-                        varies |= full && mu[j] != mu_i;
-                    } else {
-                        a += walls.difference(&pos[j], vel[j], ui) * (mu_i * w);
-                    }
-                });
-                let a = a * (c_lap / rho[i]);
-                if full && varies {
-                    a + Self::transpose_term(i, v, re, n0)
-                } else {
-                    a
-                }
-            }
+        let mut s = self.begin(i, v);
+        if let Some(acc) = s.as_mut() {
+            v.list
+                .for_each_within(i, v.pos, re, |j, _, _, w| self.pair(acc, j, w, v, walls));
         }
+        self.finish(i, s, v, c_lap, re)
     }
 
     /// (grad u)^T grad(mu) / rho_m at particle i, which has a fluid neighbour of another

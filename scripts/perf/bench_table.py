@@ -34,6 +34,7 @@ COLUMNS = [
     ("correct", "us.correct", "{:.3f}"),
     ("nb", "neighbours_per_particle", "{:.1f}"),
     ("wall_pairs", "wall_pair_share", "{:.2f}"),
+    ("fluid_wall_pairs", "fluid_wall_pair_share", "{:.2f}"),
     ("ns/pair_search", "ns_pair.search", "{:.1f}"),
     ("ns/pair_kernels", "ns_pair.kernels", "{:.1f}"),
     ("GB/s", "cg_matvec_gbytes_per_s", "{:.1f}"),

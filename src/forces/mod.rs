@@ -13,6 +13,8 @@ pub mod csf;
 pub mod potential;
 pub mod viscous;
 
+use rayon::prelude::*;
+
 use crate::neighbor::NeighborList;
 use crate::particles::Kind;
 use crate::Vector;
@@ -120,10 +122,21 @@ pub struct Forces<const D: usize> {
 }
 
 impl<const D: usize> Forces<D> {
-    /// Phase 2's work: every model's scratch on the owned particles.
+    /// Phase 2's work: every model's scratch on the owned particles. With the CSF, one
+    /// walk of each fluid particle's neighbours takes the viscous sum and every phase's
+    /// colour normal together (`fused_prepare`); otherwise each model walks them itself.
     pub fn prepare(&mut self, v: &ParticleView<'_, D>) {
-        self.viscous.prepare(v);
-        self.tension.prepare(v);
+        match &mut self.tension {
+            Tension::Csf(csf)
+                if csf.model.re == self.viscous.re && !csf.model.energies.is_empty() =>
+            {
+                fused_prepare(&mut self.viscous, csf, v)
+            }
+            tension => {
+                self.viscous.prepare(v);
+                tension.prepare(v);
+            }
+        }
     }
 
     /// Every model's fields the halo refreshes.
@@ -141,4 +154,50 @@ impl<const D: usize> Forces<D> {
         self.tension.accumulate(i, v, &mut a);
         a
     }
+}
+
+/// The viscous acceleration and the CSF normals of every owned fluid particle in one walk
+/// of its neighbours: each pair's distance and weight found once for both. Each sum gets
+/// the terms it gets in a walk of its own, in the same order, so the results are those of
+/// `ViscousForce::prepare` and `CsfForce::prepare` bit for bit.
+fn fused_prepare<const D: usize>(
+    viscous: &mut ViscousForce<D>,
+    csf: &mut CsfForce<D>,
+    v: &ParticleView<'_, D>,
+) {
+    const MIN_LEN: usize = 256;
+    let n = v.n_owned;
+    let k = csf.model.energies.len().max(1);
+    csf.fused_for(n);
+    let (model, normals) = csf.parts();
+    let ViscousForce {
+        model: visc,
+        friction,
+        c_lap,
+        re,
+        acc,
+    } = viscous;
+    let (visc, friction, c_lap, re) = (*visc, &*friction, *c_lap, *re);
+    acc.clear();
+    acc.resize(n, Vector::<D>::zeros());
+    acc.par_iter_mut()
+        .zip(normals.par_chunks_mut(k))
+        .enumerate()
+        .with_min_len(MIN_LEN)
+        .for_each(|(i, (a, out))| {
+            if v.kind[i] != Kind::Fluid {
+                return;
+            }
+            let mut s = visc.begin(i, v);
+            let pi = model.normals_begin(i, v.fluid, out);
+            v.list.for_each_within(i, v.pos, re, |j, rij, r2, w| {
+                if let Some(s) = s.as_mut() {
+                    visc.pair(s, j, w, v, friction);
+                }
+                model.normals_pair(pi, j, rij, r2, w, v.kind, v.fluid, out);
+            });
+            *a = visc.finish(i, s, v, c_lap, re);
+            model.normals_finish(out);
+        });
+    csf.scatter(v.pos.len(), n);
 }

@@ -32,6 +32,8 @@ pub(crate) struct Domain<const D: usize> {
     /// and fixes the pressure only up to a constant.
     pub(crate) closed_domain: bool,
     pub(crate) list: NeighborList,
+    /// The cells of the last search (kept for their memory).
+    pub(crate) grid: CellGrid<D>,
     pub(crate) faces: Vec<Face>,
     /// Copy the owned positions at this step's neighbour search (a checkpoint follows).
     pub(crate) keep_search: bool,
@@ -173,7 +175,8 @@ impl<const D: usize> Domain<D> {
 
     /// The neighbour list of the owned particles over owned and ghost ones.
     pub(crate) fn search(&mut self, p: &Particles<D>, re: f64) {
-        let grid = CellGrid::build(&p.pos, &p.id, re);
+        self.grid.rebuild(&p.pos, &p.id, re);
+        let grid = &self.grid;
         // Dummy particles need no neighbours of their own: they only serve as neighbours.
         // Nor does a dry wall particle where the free surface is judged by the walls' fluid
         // side: with no fluid particle in its neighbour cells (none within r_e) it is
@@ -188,7 +191,7 @@ impl<const D: usize> Domain<D> {
         let wet = self
             .skip_dry_walls
             .then(|| grid.cells_with(|j| kind[j] == Kind::Fluid));
-        build_list(pos, p.n_owned, re, &grid, &mut self.list, |i| {
+        build_list(pos, p.n_owned, re, grid, &mut self.list, |i| {
             match (kind[i], &wet) {
                 (Kind::Dummy, _) => false,
                 (Kind::Wall, Some(wet)) => grid.near_flagged(&pos[i], wet),

@@ -347,7 +347,7 @@ impl<const D: usize> Simulation<D> {
         scene_counts.wall = comm.sum_u64(scene_counts.wall as u64) as usize;
         scene_counts.dummy = comm.sum_u64(scene_counts.dummy as u64) as usize;
         let owned = comm.sum_u64(self.state.p.n_owned as u64);
-        let nb = comm.sum_u64(self.domain.list.indices.len() as u64) as f64 / owned.max(1) as f64;
+        let nb = comm.sum_u64(self.domain.list.pairs() as u64) as f64 / owned.max(1) as f64;
         let n = owned as usize;
         CaseReport {
             counts: scene_counts,

@@ -194,6 +194,7 @@ fn distribute<const D: usize>(
         ghost_sum: 0,
         closed_domain,
         list: NeighborList::default(),
+        grid: crate::neighbor::CellGrid::empty(),
         faces,
         keep_search: false,
         skip_dry_walls: false,
@@ -219,12 +220,12 @@ fn build_models<const D: usize>(
     let (viscosity_mean, viscous_stress) =
         (case.physics.viscosity_mean, case.physics.viscous_stress);
     let c_lap = 2.0 * D as f64 / (consts.lambda * consts.n0);
-    let viscous = ViscousForce {
-        model: ViscosityModel::Laplacian(viscosity_mean, viscous_stress, consts.n0),
-        friction: WallFriction::new(&case.walls, &case.domain, case.particles.spacing)?,
+    let viscous = ViscousForce::new(
+        ViscosityModel::Laplacian(viscosity_mean, viscous_stress, consts.n0),
+        WallFriction::new(&case.walls, &case.domain, case.particles.spacing)?,
         c_lap,
         re,
-    };
+    );
     let (st, fluids) = (&case.surface_tension, &case.fluids);
     let tension = match (
         build_csf(st, fluids, phases, dp, re, consts.n0),

@@ -32,6 +32,11 @@ pub struct Summary {
     /// The share of the neighbour pairs in the rows of wall particles (dummies have none):
     /// about the walls' share of the search and of the neighbour loops.
     pub wall_pair_share: f64,
+    /// In the rows of fluid particles, the share of the neighbours that are wall or dummy
+    /// particles: the walls' share of the loops over fluid rows only (explicit forces,
+    /// collision, correction). Of a loop over every row (search, number density, PPE
+    /// assembly) the walls take wall_pair_share + (1 - wall_pair_share) x this.
+    pub fluid_wall_pair_share: f64,
     /// Wall and dummy particles per fluid particle.
     pub boundary_per_fluid: f64,
     /// Microseconds per particle-step, by phase key, plus "total" and "non_pressure".
@@ -241,8 +246,7 @@ impl<const D: usize> Simulation<D> {
                 },
             })
             .collect();
-        let neighbours =
-            comm.sum_u64(self.domain.list.indices.len() as u64) as f64 / n.max(1) as f64;
+        let neighbours = comm.sum_u64(self.domain.list.pairs() as u64) as f64 / n.max(1) as f64;
         let span = self.clock.time - start_time;
         let list = &self.domain.list;
         let wall_pairs: u64 = (0..self.state.p.n_owned)
@@ -250,6 +254,16 @@ impl<const D: usize> Simulation<D> {
             .map(|i| list.of(i).len() as u64)
             .sum();
         let wall_pairs = comm.sum_u64(wall_pairs) as f64;
+        let kind = &self.state.p.kind;
+        let (fluid_pairs, fluid_wall_pairs) = (0..self.state.p.n_owned)
+            .filter(|&i| kind[i] == Kind::Fluid)
+            .fold((0u64, 0u64), |(a, b), i| {
+                let row = list.of(i);
+                let walls = row.iter().filter(|&&j| kind[j as usize] != Kind::Fluid);
+                (a + row.len() as u64, b + walls.count() as u64)
+            });
+        let fluid_pairs = comm.sum_u64(fluid_pairs) as f64;
+        let fluid_wall_pairs = comm.sum_u64(fluid_wall_pairs) as f64;
         Summary {
             wall_seconds: wall,
             steps: run_steps,
@@ -271,6 +285,7 @@ impl<const D: usize> Simulation<D> {
             },
             neighbours_per_particle: neighbours,
             wall_pair_share: wall_pairs / (neighbours * n as f64).max(1.0),
+            fluid_wall_pair_share: fluid_wall_pairs / fluid_pairs.max(1.0),
             boundary_per_fluid: (n - nf) as f64 / nf.max(1) as f64,
             us_per_particle_step: us,
             snapshots: out.snapshots_written(),
