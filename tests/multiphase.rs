@@ -165,6 +165,27 @@ fn closed_gas_liquid_box_stays_at_rest_without_tension() {
     assert!(v < 0.05, "max speed {v}");
 }
 
+/// The water thread in oil on a fully periodic box (cases/thread_water_oil_3d.toml) under
+/// the solver's own limits: at dt_max = 1e-3 s (below the capillary limit, 1.59e-3 s) it
+/// blew up at step 44 in issue 27. Past that step it must hold at the speed of its spurious
+/// currents (0.066 m/s at most over 100 steps, measured).
+#[test]
+fn water_thread_in_oil_runs_at_the_solvers_own_step() {
+    let out = out_dir("mp_thread_periodic");
+    run_case(
+        "thread_water_oil_3d.toml",
+        &out,
+        &["time.end=0.06", "output.interval=0"],
+    );
+    let s = read_stats(&out);
+    let steps = s["step"].last().copied().unwrap_or(0.0);
+    assert_eq!(steps, 60.0, "steps");
+    let dt = s["dt"].iter().skip(1).fold(f64::INFINITY, |a, &b| a.min(b));
+    assert!(dt > 0.99e-3, "the step fell to {dt} s");
+    let v = s["max_speed"].iter().fold(0.0f64, |a, &b| a.max(b));
+    assert!(v < 0.3, "max speed {v} m/s");
+}
+
 /// The air/oil contact line at the side walls of the water/oil case (docs/validation/README.md,
 /// seed cases, "The time step is"). In zero gravity at dt = 5e-6 s nothing should move but
 /// the bubble under its tension (a few mm/s). Where a wall takes each fluid neighbour's own
