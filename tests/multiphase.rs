@@ -186,6 +186,116 @@ fn water_thread_in_oil_runs_at_the_solvers_own_step() {
     assert!(v < 0.3, "max speed {v} m/s");
 }
 
+/// The amplitude of the mode exp(i k z) of a thread's radius, k = 2 pi / L, from the water
+/// particles per lattice layer n_l: |sum n_l e^(i k z_l)| / sum n_l (r^2 ~ 1 + 2 eps cos kz
+/// gives eps), and the thinnest layer's share of the mean.
+fn thread_mode(s: &Snapshot, water: i32, length: f64, layer: f64) -> (f64, f64) {
+    let nl = (length / layer).round() as usize;
+    let mut n = vec![0.0f64; nl];
+    for (i, &f) in s.fluid.iter().enumerate() {
+        if f == water {
+            let z = s.position[3 * i + 2].rem_euclid(length);
+            n[((z / layer) as usize).min(nl - 1)] += 1.0;
+        }
+    }
+    let k = 2.0 * std::f64::consts::PI / length;
+    let (mut re, mut im) = (0.0, 0.0);
+    for (l, &c) in n.iter().enumerate() {
+        let z = (l as f64 + 0.5) * layer;
+        re += c * (k * z).cos();
+        im += c * (k * z).sin();
+    }
+    let total: f64 = n.iter().sum();
+    let min = n.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+    (re.hypot(im) / total, min / (total / nl as f64))
+}
+
+/// The Rayleigh-Plateau thread of tests/cases/rayleigh_plateau_r3.toml (written by
+/// scripts/validation/rayleigh_plateau.py: a water thread in oil, R = 3 d_p, kR = 0.72,
+/// released at rest with its radius perturbed by 10%) run to t = 0.15 s with `sets`: the
+/// growth rate of the fit a0 cosh(omega t) to the mode's amplitude while it is at most 0.3,
+/// its ratio to the two-fluid inviscid rate (19.15 1/s for the thread's R and kR), and the
+/// time of break-up (the first snapshot with a lattice layer without water), if any.
+fn rayleigh_plateau(name: &str, sets: &[&str]) -> (f64, f64, Option<f64>) {
+    let out = out_dir(name);
+    let case = root().join("tests/cases/rayleigh_plateau_r3.toml");
+    let mut all = vec!["time.end=0.15"];
+    all.extend_from_slice(sets);
+    run_case(case.to_str().unwrap(), &out, &all);
+    let (length, layer) = (0.020902312471749788, (2.0f64 / 3.0).sqrt() * 0.0008);
+    let (mut t, mut a, mut broken) = (vec![], vec![], None);
+    for s in snapshots(&out) {
+        let (amp, neck) = thread_mode(&s, 0, length, layer);
+        if amp <= 0.3 {
+            t.push(s.time);
+            a.push(amp);
+        }
+        if neck == 0.0 && broken.is_none() {
+            broken = Some(s.time);
+        }
+    }
+    assert!(t.len() >= 10, "{} snapshots below 0.3", t.len());
+    // Least squares of a0 cosh(w t) over w, a0 in closed form for each w.
+    let mut best = (f64::INFINITY, 0.0);
+    for step in 0..6000 {
+        let w = 0.01 * step as f64;
+        let ch: Vec<f64> = t.iter().map(|&x| (w * x).cosh()).collect();
+        let a0 = ch.iter().zip(&a).map(|(c, y)| c * y).sum::<f64>()
+            / ch.iter().map(|c| c * c).sum::<f64>();
+        let r: f64 = ch.iter().zip(&a).map(|(c, y)| (a0 * c - y).powi(2)).sum();
+        if r < best.0 {
+            best = (r, w);
+        }
+    }
+    (best.1, best.1 / 19.15, broken)
+}
+
+/// Rayleigh-Plateau break-up under the full viscous stress (docs/validation/rayleigh-plateau.md):
+/// the growth rate within 15% of the inviscid two-fluid rate (-6.0% measured) and break-up by
+/// t = 0.15 s (at 0.135 s measured).
+#[test]
+fn water_thread_breaks_up_at_the_rayleigh_plateau_rate_under_the_full_stress() {
+    let (omega, ratio, broken) = rayleigh_plateau(
+        "mp_rayleigh_plateau_full",
+        &["physics.viscous_stress=\"full\""],
+    );
+    assert!(
+        (ratio - 1.0).abs() < 0.15,
+        "growth rate {omega} 1/s, {ratio} of the theory's"
+    );
+    assert!(broken.is_some(), "no break-up by t = 0.15 s");
+}
+
+/// The same at the default (Laplacian) viscous stress: known gap, the growth rate is 23% slow
+/// (14.71 against 19.15 1/s measured); the thread breaks at t = 0.150 s.
+#[test]
+#[ignore]
+fn water_thread_breaks_up_at_the_rayleigh_plateau_rate() {
+    let (omega, ratio, broken) = rayleigh_plateau("mp_rayleigh_plateau", &[]);
+    assert!(
+        (ratio - 1.0).abs() < 0.15,
+        "growth rate {omega} 1/s, {ratio} of the theory's"
+    );
+    assert!(broken.is_some(), "no break-up by t = 0.15 s");
+}
+
+/// A water thread one particle thick (R = d_p) in oil, unperturbed (tests/cases/thread_r1.toml,
+/// written by scripts/validation/rayleigh_plateau.py with --radius-dp 1 --eps 0), must not
+/// survive: it breaks up from the particles' own noise (a lattice layer without water at
+/// t = 0.086 s measured; asserted by 0.2 s).
+#[test]
+fn a_thread_one_particle_thick_breaks_up() {
+    let out = out_dir("mp_thread_r1");
+    let case = root().join("tests/cases/thread_r1.toml");
+    run_case(case.to_str().unwrap(), &out, &["time.end=0.2"]);
+    let (length, layer) = (0.0065319726474218085, (2.0f64 / 3.0).sqrt() * 0.0008);
+    let broken = snapshots(&out)
+        .iter()
+        .find(|s| thread_mode(s, 0, length, layer).1 == 0.0)
+        .map(|s| s.time);
+    assert!(broken.is_some(), "the thread lasts to t = 0.2 s");
+}
+
 /// The air/oil contact line at the side walls of the water/oil case (docs/validation/README.md,
 /// seed cases, "The time step is"). In zero gravity at dt = 5e-6 s nothing should move but
 /// the bubble under its tension (a few mm/s). Where a wall takes each fluid neighbour's own
