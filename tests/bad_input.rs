@@ -239,3 +239,25 @@ fn every_case_in_cases_passes_check() {
         assert_eq!(code, Some(0), "{}:\n{stderr}", case.display());
     }
 }
+
+/// A region that reaches beyond the domain is filled only inside it, and `check` says so:
+/// the region, its fluid and how far past which face. A region inside the domain gets no
+/// note.
+#[test]
+fn a_region_beyond_the_domain_is_noted_by_check() {
+    let case = root().join("cases/dam_break_2d.toml");
+    let case = case.to_str().unwrap();
+    let set = "region=[{fluid = \"water\", shape = \"sphere\", center = [0.1, 0.0], radius = 0.2}]";
+    let (ok, text) = mpsflow(&["check", case, "--set", set]);
+    assert!(ok, "{text}");
+    assert!(
+        text.contains(
+            "note: region[0] (sphere, fluid \"water\") reaches beyond the domain (0.1000 m \
+             past -x, 0.2000 m past -y): only its part inside the domain is filled"
+        ),
+        "{text}"
+    );
+    let (ok, text) = mpsflow(&["check", case]);
+    assert!(ok, "{text}");
+    assert!(!text.contains("note: region"), "{text}");
+}

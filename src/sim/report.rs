@@ -28,6 +28,47 @@ pub struct CaseReport {
     pub laplacian: (LaplacianScheme, f64),
     /// A wall particle's number-density deficit pulls (`Simulation::wall_suction`).
     pub wall_suction: bool,
+    /// The regions that reach beyond the domain (filled only inside it), as notes.
+    pub clipped: Vec<String>,
+}
+
+/// A note for each region whose bounding box reaches beyond a face of the domain: only its
+/// part inside the domain is filled (a half-space, unbounded, is never noted).
+pub fn clipped_regions(case: &Case) -> Vec<String> {
+    let (lo, hi) = (&case.domain.lo, &case.domain.hi);
+    let d = lo.len();
+    let axes = crate::config::axis_names(d);
+    let mut notes = Vec::new();
+    for (i, r) in case.regions.iter().enumerate() {
+        let Ok(shape) = case.shape(i) else {
+            continue;
+        };
+        if matches!(shape, crate::config::Shape::HalfSpace { .. }) {
+            continue;
+        }
+        let (inf, ninf) = (vec![f64::INFINITY; d], vec![f64::NEG_INFINITY; d]);
+        let (rlo, rhi) = shape.bounds(&ninf, &inf);
+        let tol = 1e-9 * case.particles.spacing;
+        let mut beyond = Vec::new();
+        for k in 0..d {
+            if lo[k] - rlo[k] > tol {
+                beyond.push(format!("{:.4} m past -{}", lo[k] - rlo[k], axes[k]));
+            }
+            if rhi[k] - hi[k] > tol {
+                beyond.push(format!("{:.4} m past +{}", rhi[k] - hi[k], axes[k]));
+            }
+        }
+        if !beyond.is_empty() {
+            notes.push(format!(
+                "region[{i}] ({}, fluid \"{}\") reaches beyond the domain ({}): only its \
+                 part inside the domain is filled",
+                r.shape,
+                r.fluid,
+                beyond.join(", ")
+            ));
+        }
+    }
+    notes
 }
 
 #[derive(Debug, Clone)]
@@ -241,6 +282,9 @@ impl CaseReport {
 
     /// The particle counts, the volume per particle and the memory estimate.
     fn print_particles(&self, case: &Case) {
+        for note in &self.clipped {
+            println!("note: {note}");
+        }
         println!("particles:");
         for (name, n) in self.fluid_names.iter().zip(&self.counts.per_fluid) {
             println!("  fluid {name:<16} {n:>12}");
@@ -442,6 +486,7 @@ impl<const D: usize> Simulation<D> {
                     })
                 }),
             wall_suction: self.wall_suction(),
+            clipped: clipped_regions(&self.case),
         }
     }
 }
