@@ -28,6 +28,8 @@ pub enum SimError {
     NoParticles,
     #[error("{count} particles ({limit} allowed by the u32 neighbour indices of one rank); use more ranks or a coarser spacing")]
     TooManyParticles { count: usize, limit: usize },
+    #[error("the case is too big: {msg}. {hint}")]
+    TooBig { msg: String, hint: String },
     #[error("pressure solve did not converge at step {step} (t = {time:.6e} s): relative residual {residual:.3e} after {iterations} iterations, tolerance {tolerance:.1e}. Reduce time.dt_max or time.cfl, raise pressure.max_iterations, or loosen pressure.tolerance")]
     CgNotConverged {
         step: u64,

@@ -22,6 +22,7 @@ pub mod pressure;
 pub mod scene;
 pub mod shifting;
 pub mod sim;
+pub mod sizing;
 pub mod surface_tension;
 pub mod timers;
 pub mod timestep;

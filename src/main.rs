@@ -122,6 +122,18 @@ fn parse_args() -> Result<Args> {
 }
 
 fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
+    // The case's size before anything is built: `check` under mpirun sizes it for the
+    // launcher's ranks (it starts no MPI itself).
+    let ranks = if args.command == "check" {
+        launcher_size()
+    } else {
+        comm.size()
+    };
+    let sizing = mpsflow::sizing::Sizing::of(&case, ranks, mpsflow::sim::bytes_per_particle::<D>)?;
+    if args.command == "check" && launcher_root() {
+        println!("{sizing}");
+    }
+    sizing.refuse()?;
     let mut sim = Simulation::<D>::new(case.clone(), comm)?;
     let report = sim.report(comm);
     if let (Some(path), "run") = (&args.restart, args.command.as_str()) {
@@ -180,6 +192,14 @@ fn launcher_root() -> bool {
         .or_else(|_| std::env::var("PMI_RANK"))
         .unwrap_or_default();
     rank.is_empty() || rank == "0"
+}
+
+/// The number of ranks the launcher started (1 without one).
+fn launcher_size() -> usize {
+    ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"]
+        .iter()
+        .find_map(|v| std::env::var(v).ok()?.parse::<usize>().ok())
+        .unwrap_or(1)
 }
 
 /// Errors are printed once (by rank 0), as the chain of causes, and the process exits 1.

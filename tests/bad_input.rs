@@ -261,3 +261,93 @@ fn a_region_beyond_the_domain_is_noted_by_check() {
     assert!(ok, "{text}");
     assert!(!text.contains("note: region"), "{text}");
 }
+
+/// The size `check` prints before building: for every case in cases/ at least the particles
+/// it then makes (an estimate from the regions' boxes and the wall layers, above the count
+/// by 0-16% on these cases).
+#[test]
+fn the_size_before_building_bounds_every_case() {
+    let mut cases: Vec<_> = std::fs::read_dir(root().join("cases"))
+        .expect("cases/")
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    cases.sort();
+    for case in cases {
+        let (ok, text) = mpsflow(&["check", case.to_str().unwrap()]);
+        assert!(ok, "{text}");
+        let num = |prefix: &str, stop: char| -> f64 {
+            let at = text
+                .find(prefix)
+                .unwrap_or_else(|| panic!("{prefix}: {text}"))
+                + prefix.len();
+            let rest = text[at..].trim_start();
+            rest[..rest.find(stop).unwrap()].parse().unwrap()
+        };
+        let bound = num("size before building: up to", ' ');
+        let total = num("\n  total", '\n');
+        assert!(bound >= total, "{}: {bound} below {total}", case.display());
+        assert!(
+            bound <= 1.3 * total,
+            "{}: {bound} against {total}",
+            case.display()
+        );
+    }
+}
+
+/// A case too big for memory is refused by `check` and `run` before anything is built (in
+/// milliseconds; it allocated 6.3 GB in 20 s before), naming the estimate, the limit and the
+/// remedy; `run` writes nothing. With the run's share what exceeds, the remedy is more ranks.
+#[test]
+fn a_case_too_big_for_memory_is_refused_before_building() {
+    let case = root().join("cases/dam_break_2d.toml");
+    let case = case.to_str().unwrap();
+    let (ok, text) = mpsflow(&[
+        "check",
+        case,
+        "--set",
+        "particles.spacing=1e-5",
+        "--set",
+        "parallel.memory_per_rank=16",
+    ]);
+    assert!(!ok, "{text}");
+    assert!(
+        text.contains("Error: the case is too big: up to 4.927e8 particles need about"),
+        "{text}"
+    );
+    assert!(
+        text.contains("Coarsen particles.spacing: every rank builds"),
+        "{text}"
+    );
+    // Past the u32 indices of one rank whatever the memory, and `run` too.
+    let out = out_dir("too_big_run");
+    let (ok, text) = mpsflow(&[
+        "run",
+        case,
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "particles.spacing=1e-6",
+    ]);
+    assert!(!ok, "{text}");
+    assert!(
+        text.contains("Error: the case is too big: up to 4.923e10 particles, and every rank"),
+        "{text}"
+    );
+    assert!(!out.exists(), "run wrote {}", out.display());
+    let sets = ["particles.spacing=0.0003", "parallel.memory_per_rank=0.1"];
+    let (ok, text) = mpsflow(&["check", case, "--set", sets[0], "--set", sets[1]]);
+    assert!(!ok, "{text}");
+    assert!(
+        text.contains(
+            "above the 0.10 GiB a rank may use (parallel.memory_per_rank). Run on at least 3 ranks"
+        ),
+        "{text}"
+    );
+    let (ok, text) = mpsflow(&["check", case, "--set", "parallel.memory_per_rank=-1"]);
+    assert!(!ok, "{text}");
+    assert!(
+        text.contains("`parallel.memory_per_rank` must be a memory > 0 in GiB, got -1"),
+        "{text}"
+    );
+}

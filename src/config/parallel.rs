@@ -13,6 +13,10 @@ pub struct ParallelCfg {
     /// Steps between checks of the load imbalance.
     #[serde(default = "default_rebalance_interval")]
     pub rebalance_interval: u64,
+    /// The memory one rank may use [GiB]; unset, the node's available memory over its
+    /// ranks. A case whose estimate exceeds it is refused before anything is built.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub memory_per_rank: Option<f64>,
 }
 
 fn default_rebalance_threshold() -> f64 {
@@ -27,6 +31,7 @@ impl Default for ParallelCfg {
         ParallelCfg {
             rebalance_threshold: default_rebalance_threshold(),
             rebalance_interval: default_rebalance_interval(),
+            memory_per_rank: None,
         }
     }
 }
@@ -39,6 +44,14 @@ impl ParallelCfg {
                 key: "parallel.rebalance_threshold".into(),
                 msg: format!("must be a finite ratio max/mean >= 1, got {t}"),
             });
+        }
+        if let Some(g) = self.memory_per_rank {
+            if !(g > 0.0 && g.is_finite()) {
+                return Err(CaseError::Invalid {
+                    key: "parallel.memory_per_rank".into(),
+                    msg: format!("must be a memory > 0 in GiB, got {g}"),
+                });
+            }
         }
         if self.rebalance_interval == 0 {
             return Err(CaseError::Invalid {

@@ -28,7 +28,7 @@ use domain::Domain;
 use models::Models;
 use state::State;
 
-pub use report::{CaseReport, TensionReport};
+pub use report::{bytes_per_particle, CaseReport, TensionReport};
 pub use run::RunOptions;
 pub use summary::{fmt_secs, RankFigures, Summary};
 

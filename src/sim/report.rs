@@ -372,7 +372,7 @@ impl CaseReport {
 }
 
 /// Estimated bytes per particle of all solver arrays, given the neighbours per particle.
-pub(super) fn bytes_per_particle<const D: usize>(neighbours: f64) -> f64 {
+pub fn bytes_per_particle<const D: usize>(neighbours: f64) -> f64 {
     // The per-particle arrays of every run: partner_local, rho, mu, nd, div, surface, scratch.
     let arrays = Particles::<D>::BYTES_PER_PARTICLE + 4 + 8 + 8 + 8 + 8 + 1 + 8 * D;
     let list = 8.0 + 4.0 * neighbours;

@@ -1,0 +1,181 @@
+//! The size of a case before anything is built: an upper bound on the particles it makes
+//! (the lattice sites of the domain grown by the wall and dummy layers, from volumes alone),
+//! the memory one rank needs to start (today every rank builds the whole scene, then keeps
+//! its slab) and to run, and the memory a rank may use. `check` prints it; `check` and `run`
+//! refuse a case that does not fit, before the scene is made.
+
+use crate::config::Case;
+use crate::error::SimError;
+use crate::particles::Particles;
+
+/// Bytes per generated site while a rank builds the whole scene: the site list, the sites
+/// sorted by kind (position and fluid), the particle arrays and the dummies' partners.
+const STARTUP_BYTES_PER_SITE: usize = 3 * 8 + 3 * 8 + 4 + Particles::<3>::BYTES_PER_PARTICLE + 4;
+
+/// What a case needs, from its geometry alone.
+#[derive(Debug, Clone)]
+pub struct Sizing {
+    /// Upper bound on the particles (fluid, wall and dummy): the sites of the regions' boxes in
+    /// the domain and of the wall and dummy layers.
+    pub particles: f64,
+    /// Neighbours per particle in the bulk (the lattice's count within r_e).
+    pub neighbours: f64,
+    pub ranks: usize,
+    /// Bytes one rank holds at start-up and while running.
+    pub startup_bytes: f64,
+    pub run_bytes: f64,
+    /// The memory a rank may use [bytes] and where that figure comes from.
+    pub limit: Option<(f64, String)>,
+}
+
+impl Sizing {
+    /// The size of `case` on `ranks` ranks. `bytes_per_particle(neighbours)` is the solver's
+    /// estimate of its arrays per particle.
+    pub fn of(
+        case: &Case,
+        ranks: usize,
+        bytes_per_particle: impl Fn(f64) -> f64,
+    ) -> Result<Sizing, SimError> {
+        let d = case.dim;
+        let lattice = case.lattice()?;
+        let dp = case.particles.spacing;
+        let re = case.support_radius();
+        let faces = case.faces()?;
+        let (lo, hi) = (&case.domain.lo, &case.domain.hi);
+        let (mut domain, mut extended) = (1.0, 1.0);
+        for k in 0..d {
+            let walled = faces.iter().filter(|f| f.axis == k).count() as f64;
+            domain *= hi[k] - lo[k];
+            extended *= hi[k] - lo[k] + walled * (lattice.step(k) * dp + re);
+        }
+        // The fluid fills at most the regions' bounding boxes within the domain (a void
+        // fluid's regions none), the walls and dummies at most the layers' volume.
+        let mut filled = 0.0;
+        for (i, r) in case.regions.iter().enumerate() {
+            if case
+                .fluid_index(&r.fluid)
+                .is_some_and(|f| case.fluids[f].is_void())
+            {
+                continue;
+            }
+            let (blo, bhi) = case.shape(i)?.bounds(lo, hi);
+            filled += (0..d).map(|k| (bhi[k] - blo[k]).max(0.0)).product::<f64>();
+        }
+        let volume = filled.min(domain) + (extended - domain);
+        let particles = volume / (lattice.volume_factor() * dp.powi(d as i32));
+        let neighbours = match d {
+            2 => std::f64::consts::PI * re * re,
+            _ => 4.0 / 3.0 * std::f64::consts::PI * re.powi(3),
+        } / (lattice.volume_factor() * dp.powi(d as i32));
+        let ranks = ranks.max(1);
+        Ok(Sizing {
+            particles,
+            neighbours,
+            ranks,
+            startup_bytes: particles * STARTUP_BYTES_PER_SITE as f64,
+            run_bytes: particles / ranks as f64 * bytes_per_particle(neighbours),
+            limit: memory_limit(case, ranks),
+        })
+    }
+
+    /// The larger of the start-up and the running memory of one rank.
+    pub fn need(&self) -> f64 {
+        self.startup_bytes.max(self.run_bytes)
+    }
+
+    /// An error where the case cannot run: more particles on one rank than its u32 indices
+    /// hold, or more memory than a rank may use.
+    pub fn refuse(&self) -> Result<(), SimError> {
+        if self.particles >= u32::MAX as f64 {
+            return Err(SimError::TooBig {
+                msg: format!(
+                    "up to {:.3e} particles, and every rank builds the whole scene at start-up \
+                     with u32 indices ({} at most)",
+                    self.particles,
+                    u32::MAX - 1
+                ),
+                hint: "Coarsen particles.spacing".into(),
+            });
+        }
+        let Some((limit, source)) = &self.limit else {
+            return Ok(());
+        };
+        if self.need() <= *limit {
+            return Ok(());
+        }
+        let startup = self.startup_bytes >= self.run_bytes;
+        let hint = if startup || self.startup_bytes > *limit {
+            "Coarsen particles.spacing: every rank builds the whole scene at start-up, so more \
+             ranks do not help"
+                .to_string()
+        } else {
+            let ranks = (self.ranks as f64 * self.run_bytes / limit).ceil();
+            format!("Run on at least {ranks:.0} ranks, or coarsen particles.spacing")
+        };
+        let gib = |b: f64| b / (1u64 << 30) as f64;
+        Err(SimError::TooBig {
+            msg: format!(
+                "up to {:.3e} particles need about {:.2} GiB on each of {} rank(s) ({:.2} GiB to \
+                 build the scene, {:.2} GiB to run), above the {:.2} GiB a rank may use ({source})",
+                self.particles,
+                gib(self.need()),
+                self.ranks,
+                gib(self.startup_bytes),
+                gib(self.run_bytes),
+                gib(*limit)
+            ),
+            hint,
+        })
+    }
+}
+
+/// The memory a rank may use: `parallel.memory_per_rank`, else the node's available memory
+/// (MemAvailable of /proc/meminfo) over the ranks on this node (the launcher's local size, or
+/// all ranks); None where neither is known.
+fn memory_limit(case: &Case, ranks: usize) -> Option<(f64, String)> {
+    if let Some(g) = case.parallel.memory_per_rank {
+        return Some((g * (1u64 << 30) as f64, "parallel.memory_per_rank".into()));
+    }
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kib: f64 = text
+        .lines()
+        .find(|l| l.starts_with("MemAvailable:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()?;
+    let local = [
+        "OMPI_COMM_WORLD_LOCAL_SIZE",
+        "MPI_LOCALNRANKS",
+        "MV2_COMM_WORLD_LOCAL_SIZE",
+    ]
+    .iter()
+    .find_map(|v| std::env::var(v).ok()?.parse::<usize>().ok())
+    .unwrap_or(ranks)
+    .max(1);
+    Some((
+        kib * 1024.0 / local as f64,
+        format!("the node's available memory over its {local} rank(s); set parallel.memory_per_rank to change it"),
+    ))
+}
+
+impl std::fmt::Display for Sizing {
+    /// One line for `check`.
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        let gib = |b: f64| b / (1u64 << 30) as f64;
+        write!(
+            f,
+            "size before building: up to {:.3e} particles, {:.0} neighbours each in the bulk; \
+             per rank on {} rank(s) {:.3} GiB to build the scene, {:.3} GiB to run",
+            self.particles,
+            self.neighbours,
+            self.ranks,
+            gib(self.startup_bytes),
+            gib(self.run_bytes)
+        )?;
+        match &self.limit {
+            Some((l, source)) => write!(f, "; a rank may use {:.2} GiB ({source})", gib(*l)),
+            None => write!(f, "; the memory a rank may use is not known"),
+        }
+    }
+}
