@@ -225,14 +225,20 @@ fn a_bad_choice_name_names_the_key_and_the_valid_names() {
 }
 
 /// Every case under cases/ passes `mpsflow check`.
-#[test]
-fn every_case_in_cases_passes_check() {
+/// Every case file of cases/, by name.
+fn all_cases() -> Vec<std::path::PathBuf> {
     let mut cases: Vec<_> = std::fs::read_dir(root().join("cases"))
         .expect("cases/")
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
         .collect();
     cases.sort();
+    cases
+}
+
+#[test]
+fn every_case_in_cases_passes_check() {
+    let cases = all_cases();
     assert!(cases.len() > 10, "{cases:?}");
     for case in cases {
         let (code, stderr) = check(&case, &[]);
@@ -267,12 +273,7 @@ fn a_region_beyond_the_domain_is_noted_by_check() {
 /// by 0-16% on these cases).
 #[test]
 fn the_size_before_building_bounds_every_case() {
-    let mut cases: Vec<_> = std::fs::read_dir(root().join("cases"))
-        .expect("cases/")
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .collect();
-    cases.sort();
+    let cases = all_cases();
     for case in cases {
         let (ok, text) = mpsflow(&["check", case.to_str().unwrap()]);
         assert!(ok, "{text}");
