@@ -40,6 +40,43 @@ impl Lattice {
         lo: &[f64],
         hi: &[f64],
     ) -> Vec<Vector<D>> {
+        let mut out = Vec::new();
+        let (first, last) = self.layers_of_box::<D>(dp, origin, lo, hi);
+        for layer in first..=last {
+            self.for_each_site_in_layer::<D>(dp, origin, lo, hi, layer, |p| out.push(p));
+        }
+        out
+    }
+
+    /// The range of the last axis's lattice index that `for_each_site_in_layer` covers for
+    /// the box [lo, hi] (a margin of two layers each way).
+    pub fn layers_of_box<const D: usize>(
+        self,
+        dp: f64,
+        origin: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+    ) -> (i64, i64) {
+        let s = self.steps();
+        let k = D - 1;
+        (
+            ((lo[k] - origin[k]) / (s[k] * dp)).floor() as i64 - 2,
+            ((hi[k] - origin[k]) / (s[k] * dp)).ceil() as i64 + 2,
+        )
+    }
+
+    /// Calls `f` for each site of the closed box [lo, hi] (tolerance 1e-9 d_p) whose last
+    /// lattice index is `layer`, first axis fastest: layer by layer, the order of
+    /// `sites_in_box`, without storing them.
+    pub fn for_each_site_in_layer<const D: usize>(
+        self,
+        dp: f64,
+        origin: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+        layer: i64,
+        mut f: impl FnMut(Vector<D>),
+    ) {
         let s = self.steps();
         let tol = 1e-9 * dp;
         let mut first = [0i64; D];
@@ -48,7 +85,8 @@ impl Lattice {
             first[k] = ((lo[k] - origin[k]) / (s[k] * dp)).floor() as i64 - 2;
             last[k] = ((hi[k] - origin[k]) / (s[k] * dp)).ceil() as i64 + 2;
         }
-        let mut out = Vec::new();
+        first[D - 1] = layer;
+        last[D - 1] = layer;
         let mut idx = first;
         loop {
             let x = self.site(&idx);
@@ -61,7 +99,7 @@ impl Lattice {
                 }
             }
             if inside {
-                out.push(p);
+                f(p);
             }
             // Odometer over the index box, first axis fastest.
             let mut k = 0;
@@ -73,7 +111,7 @@ impl Lattice {
                 idx[k] = first[k];
                 k += 1;
                 if k == D {
-                    return out;
+                    return;
                 }
             }
         }

@@ -129,7 +129,14 @@ fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
     } else {
         comm.size()
     };
-    let sizing = mpsflow::sizing::Sizing::of(&case, ranks, mpsflow::sim::bytes_per_particle::<D>)?;
+    let bytes = mpsflow::sim::bytes_per_particle::<D>;
+    let mut sizing = mpsflow::sizing::Sizing::of(&case, ranks, bytes)?;
+    let threads = rayon::current_num_threads() as f64;
+    if sizing.particles <= mpsflow::sizing::COUNT_PER_THREAD * threads {
+        let counts = mpsflow::scene::count::<D>(&case)?;
+        let names = case.fluids.iter().map(|f| f.name.clone()).collect();
+        sizing = sizing.with_counts(counts, names, bytes);
+    }
     if args.command == "check" && launcher_root() {
         println!("{sizing}");
     }

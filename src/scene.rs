@@ -44,6 +44,70 @@ impl SceneCounts {
     }
 }
 
+/// The counts of `case`'s scene, site by site without storing any (`Scene::build` sorts
+/// the same sites by the same rule): lattice layer by layer in parallel, twice (the wall
+/// layers' reach, then the sorting). Equal to `SceneCounts::of` the built scene.
+pub fn count<const D: usize>(case: &Case) -> Result<SceneCounts, SimError> {
+    use rayon::prelude::*;
+    let lattice = case.lattice()?;
+    let dp = case.particles.spacing;
+    let mut layers = Layers::new::<D>(case, lattice)?;
+    let (ext_lo, ext_hi) = layers.extended_box();
+    let (first, last) = lattice.layers_of_box::<D>(dp, layers.lo, &ext_lo, &ext_hi);
+    let each = |layer: i64, f: &mut dyn FnMut(Vector<D>)| {
+        lattice.for_each_site_in_layer::<D>(dp, layers.lo, &ext_lo, &ext_hi, layer, f)
+    };
+    let reach = (first..=last)
+        .into_par_iter()
+        .map(|l| {
+            let mut r = layers.no_reach(D);
+            each(l, &mut |x| layers.grow_reach(&mut r, &x));
+            r
+        })
+        .reduce(
+            || layers.no_reach(D),
+            |mut a, b| {
+                for k in 0..D {
+                    a.0[k] = a.0[k].max(b.0[k]);
+                    a.1[k] = a.1[k].max(b.1[k]);
+                }
+                a
+            },
+        );
+    (layers.reach_lo, layers.reach_hi) = reach;
+    let classes = Classes::new(case, &layers)?;
+    let nf = case.fluids.len();
+    let zero = || SceneCounts {
+        per_fluid: vec![0; nf],
+        wall: 0,
+        dummy: 0,
+    };
+    let counts = (first..=last)
+        .into_par_iter()
+        .map(|l| {
+            let mut c = zero();
+            each(l, &mut |x| match classes.of(&x) {
+                Class::Dropped => {}
+                Class::Wall => c.wall += 1,
+                Class::Dummy => c.dummy += 1,
+                Class::Fluid(f) => c.per_fluid[f as usize] += 1,
+            });
+            c
+        })
+        .reduce(zero, |mut a, b| {
+            for (x, y) in a.per_fluid.iter_mut().zip(&b.per_fluid) {
+                *x += y;
+            }
+            a.wall += b.wall;
+            a.dummy += b.dummy;
+            a
+        });
+    if counts.per_fluid.iter().all(|&n| n == 0) {
+        return Err(SimError::NoParticles);
+    }
+    Ok(counts)
+}
+
 impl<const D: usize> Scene<D> {
     /// The scene of `case`: its lattice's sites in the domain and behind its walled faces
     /// (`Layers`), sorted into fluid, wall and dummy sites (`Sites::sort`), made particles in
@@ -137,23 +201,32 @@ impl<'a> Layers<'a> {
     /// Dummies reach r_e beyond the deepest wall layer of their face, and at least
     /// d_p / 2 + r_e behind the face.
     fn set_reach<const D: usize>(&mut self, sites: &[Vector<D>]) {
-        let (lo, hi, step, tol) = (self.lo, self.hi, &self.step, self.tol);
-        let mut reach_lo = vec![0.5 * self.dp; D];
-        let mut reach_hi = vec![0.5 * self.dp; D];
+        let mut reach = self.no_reach(D);
         for x in sites {
-            for k in 0..D {
-                let below = lo[k] - x[k];
-                let above = x[k] - hi[k];
-                if below >= -tol && below < step[k] - tol {
-                    reach_lo[k] = reach_lo[k].max(below);
-                }
-                if above >= -tol && above < step[k] - tol {
-                    reach_hi[k] = reach_hi[k].max(above);
-                }
+            self.grow_reach(&mut reach, x);
+        }
+        (self.reach_lo, self.reach_hi) = reach;
+    }
+
+    /// The reach before any site: d_p / 2 behind every face.
+    fn no_reach(&self, d: usize) -> (Vec<f64>, Vec<f64>) {
+        (vec![0.5 * self.dp; d], vec![0.5 * self.dp; d])
+    }
+
+    /// The reach grown by site x: its depth behind a face where it lies in the first layer
+    /// step behind it.
+    fn grow_reach<const D: usize>(&self, (lo_r, hi_r): &mut (Vec<f64>, Vec<f64>), x: &Vector<D>) {
+        let (lo, hi, step, tol) = (self.lo, self.hi, &self.step, self.tol);
+        for k in 0..D {
+            let below = lo[k] - x[k];
+            let above = x[k] - hi[k];
+            if below >= -tol && below < step[k] - tol {
+                lo_r[k] = lo_r[k].max(below);
+            }
+            if above >= -tol && above < step[k] - tol {
+                hi_r[k] = hi_r[k].max(above);
             }
         }
-        self.reach_lo = reach_lo;
-        self.reach_hi = reach_hi;
     }
 
     /// Where site `s` goes: dropped (outside the domain, past the dummies, or the image of a
@@ -204,6 +277,65 @@ impl<'a> Layers<'a> {
     }
 }
 
+/// What a site becomes (`Classes::of`).
+enum Class {
+    Dropped,
+    Wall,
+    Dummy,
+    Fluid(i32),
+}
+
+/// The rule that sorts a case's sites: `Layers::place`, then inside the domain the fluid of
+/// the last region that contains the site (none, or a void fluid: no particle).
+struct Classes<'a> {
+    case: &'a Case,
+    layers: &'a Layers<'a>,
+    shapes: Vec<Shape>,
+    fluid_of_region: Vec<i32>,
+}
+
+impl<'a> Classes<'a> {
+    fn new(case: &'a Case, layers: &'a Layers<'a>) -> Result<Classes<'a>, SimError> {
+        let shapes: Vec<Shape> = (0..case.regions.len())
+            .map(|i| case.shape(i))
+            .collect::<Result<_, CaseError>>()?;
+        let fluid_of_region: Vec<i32> = case
+            .regions
+            .iter()
+            .map(|r| case.fluid_index(&r.fluid).map(|f| f as i32).unwrap_or(-1))
+            .collect();
+        Ok(Classes {
+            case,
+            layers,
+            shapes,
+            fluid_of_region,
+        })
+    }
+
+    fn of<const D: usize>(&self, s: &Vector<D>) -> Class {
+        match self.layers.place(s) {
+            Place::Dropped => Class::Dropped,
+            Place::Wall => Class::Wall,
+            Place::Dummy => Class::Dummy,
+            Place::Inside => {
+                let x: Vec<f64> = (0..D).map(|k| s[k]).collect();
+                let mut fluid = -1;
+                for (shape, &f) in self.shapes.iter().zip(&self.fluid_of_region) {
+                    if shape.contains(&x) {
+                        fluid = f;
+                    }
+                }
+                // A void fluid's region stays empty (and empties earlier regions there).
+                if fluid >= 0 && !self.case.fluids[fluid as usize].is_void() {
+                    Class::Fluid(fluid)
+                } else {
+                    Class::Dropped
+                }
+            }
+        }
+    }
+}
+
 /// Where a site goes (`Layers::place`).
 enum Place {
     Dropped,
@@ -224,37 +356,18 @@ impl<const D: usize> Sites<D> {
     /// fluid of the last region that contains it, and stays empty where that fluid is void
     /// or no region contains it. An error where no fluid site is left.
     fn sort(case: &Case, layers: &Layers, sites: Vec<Vector<D>>) -> Result<Sites<D>, SimError> {
-        let shapes: Vec<Shape> = (0..case.regions.len())
-            .map(|i| case.shape(i))
-            .collect::<Result<_, CaseError>>()?;
-        let fluid_of_region: Vec<i32> = case
-            .regions
-            .iter()
-            .map(|r| case.fluid_index(&r.fluid).map(|f| f as i32).unwrap_or(-1))
-            .collect();
+        let classes = Classes::new(case, layers)?;
         let mut out = Sites {
             fluid: Vec::new(),
             wall: Vec::new(),
             dummy: Vec::new(),
         };
         for s in sites {
-            match layers.place(&s) {
-                Place::Dropped => {}
-                Place::Wall => out.wall.push(s),
-                Place::Dummy => out.dummy.push(s),
-                Place::Inside => {
-                    let x: Vec<f64> = (0..D).map(|k| s[k]).collect();
-                    let mut fluid = -1;
-                    for (shape, &f) in shapes.iter().zip(&fluid_of_region) {
-                        if shape.contains(&x) {
-                            fluid = f;
-                        }
-                    }
-                    // A void fluid's region stays empty (and empties earlier regions there).
-                    if fluid >= 0 && !case.fluids[fluid as usize].is_void() {
-                        out.fluid.push((s, fluid));
-                    }
-                }
+            match classes.of(&s) {
+                Class::Dropped => {}
+                Class::Wall => out.wall.push(s),
+                Class::Dummy => out.dummy.push(s),
+                Class::Fluid(f) => out.fluid.push((s, f)),
             }
         }
         if out.fluid.is_empty() {

@@ -7,6 +7,11 @@
 use crate::config::Case;
 use crate::error::SimError;
 use crate::particles::Particles;
+use crate::scene::SceneCounts;
+
+/// Cases estimated at up to this many particles per thread are counted exactly before
+/// building (`scene::count`: about 2 s per thread at this size here).
+pub const COUNT_PER_THREAD: f64 = 1e7;
 
 /// Bytes per generated site while a rank builds the whole scene: the site list, the sites
 /// sorted by kind (position and fluid), the particle arrays and the dummies' partners.
@@ -20,6 +25,9 @@ pub struct Sizing {
     pub particles: f64,
     /// Neighbours per particle in the bulk (the lattice's count within r_e).
     pub neighbours: f64,
+    /// The exact counts per fluid, wall and dummy (`scene::count`), where taken; the
+    /// particles are then their total.
+    pub counts: Option<(SceneCounts, Vec<String>)>,
     pub ranks: usize,
     /// Bytes one rank holds at start-up and while running.
     pub startup_bytes: f64,
@@ -71,11 +79,36 @@ impl Sizing {
         Ok(Sizing {
             particles,
             neighbours,
+            counts: None,
             ranks,
             startup_bytes: particles * STARTUP_BYTES_PER_SITE as f64,
             run_bytes: particles / ranks as f64 * bytes_per_particle(neighbours),
             limit: memory_limit(case, ranks),
         })
+    }
+
+    /// The sizing with the exact counts (fluid names in the case's order) in place of the
+    /// estimate; `bytes_per_particle` as for `of`.
+    pub fn with_counts(
+        mut self,
+        counts: SceneCounts,
+        names: Vec<String>,
+        bytes_per_particle: impl Fn(f64) -> f64,
+    ) -> Sizing {
+        let n = (counts.per_fluid.iter().sum::<usize>() + counts.wall + counts.dummy) as f64;
+        self.startup_bytes *= n / self.particles;
+        self.run_bytes = n / self.ranks as f64 * bytes_per_particle(self.neighbours);
+        self.particles = n;
+        self.counts = Some((counts, names));
+        self
+    }
+
+    /// "N particles" where counted, "up to N particles" where estimated.
+    fn particles_text(&self) -> String {
+        match self.counts {
+            Some(_) => format!("{:.0} particles", self.particles),
+            None => format!("up to {:.3e} particles", self.particles),
+        }
     }
 
     /// The larger of the start-up and the running memory of one rank.
@@ -89,9 +122,9 @@ impl Sizing {
         if self.particles >= u32::MAX as f64 {
             return Err(SimError::TooBig {
                 msg: format!(
-                    "up to {:.3e} particles, and every rank builds the whole scene at start-up \
-                     with u32 indices ({} at most)",
-                    self.particles,
+                    "{}, and every rank builds the whole scene at start-up with u32 indices ({} \
+                     at most)",
+                    self.particles_text(),
                     u32::MAX - 1
                 ),
                 hint: "Coarsen particles.spacing".into(),
@@ -115,9 +148,9 @@ impl Sizing {
         let gib = |b: f64| b / (1u64 << 30) as f64;
         Err(SimError::TooBig {
             msg: format!(
-                "up to {:.3e} particles need about {:.2} GiB on each of {} rank(s) ({:.2} GiB to \
-                 build the scene, {:.2} GiB to run), above the {:.2} GiB a rank may use ({source})",
-                self.particles,
+                "{} need about {:.2} GiB on each of {} rank(s) ({:.2} GiB to build the scene, \
+                 {:.2} GiB to run), above the {:.2} GiB a rank may use ({source})",
+                self.particles_text(),
                 gib(self.need()),
                 self.ranks,
                 gib(self.startup_bytes),
@@ -163,11 +196,20 @@ impl std::fmt::Display for Sizing {
     /// One line for `check`.
     fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
         let gib = |b: f64| b / (1u64 << 30) as f64;
+        write!(f, "size before building: {}", self.particles_text())?;
+        if let Some((c, names)) = &self.counts {
+            let parts: Vec<String> = names
+                .iter()
+                .zip(&c.per_fluid)
+                .map(|(n, k)| format!("{n} {k}"))
+                .chain([format!("wall {}", c.wall), format!("dummy {}", c.dummy)])
+                .collect();
+            write!(f, " ({})", parts.join(", "))?;
+        }
         write!(
             f,
-            "size before building: up to {:.3e} particles, {:.0} neighbours each in the bulk; \
-             per rank on {} rank(s) {:.3} GiB to build the scene, {:.3} GiB to run",
-            self.particles,
+            ", {:.0} neighbours each in the bulk; per rank on {} rank(s) {:.3} GiB to build the \
+             scene, {:.3} GiB to run",
             self.neighbours,
             self.ranks,
             gib(self.startup_bytes),

@@ -268,29 +268,32 @@ fn a_region_beyond_the_domain_is_noted_by_check() {
     assert!(!text.contains("note: region"), "{text}");
 }
 
-/// The size `check` prints before building: for every case in cases/ at least the particles
-/// it then makes (an estimate from the regions' boxes and the wall layers, above the count
-/// by 0-16% on these cases).
+/// The size `check` prints before building: for every case in cases/ the counts per fluid,
+/// wall and dummy of the scene it then builds, to the particle.
 #[test]
-fn the_size_before_building_bounds_every_case() {
-    let cases = all_cases();
-    for case in cases {
+fn the_size_before_building_counts_every_case() {
+    for case in all_cases() {
         let (ok, text) = mpsflow(&["check", case.to_str().unwrap()]);
         assert!(ok, "{text}");
-        let num = |prefix: &str, stop: char| -> f64 {
-            let at = text
-                .find(prefix)
-                .unwrap_or_else(|| panic!("{prefix}: {text}"))
-                + prefix.len();
-            let rest = text[at..].trim_start();
-            rest[..rest.find(stop).unwrap()].parse().unwrap()
-        };
-        let bound = num("size before building: up to", ' ');
-        let total = num("\n  total", '\n');
-        assert!(bound >= total, "{}: {bound} below {total}", case.display());
+        let size = text
+            .lines()
+            .find(|l| l.starts_with("size before building: "))
+            .unwrap_or_else(|| panic!("no size line: {text}"));
+        let at = text.find("\nparticles:\n").expect("counts") + 12;
+        let mut built = Vec::new();
+        for line in text[at..].lines() {
+            let w: Vec<&str> = line.split_whitespace().collect();
+            match w.as_slice() {
+                ["fluid", name, n] => built.push(format!("{name} {n}")),
+                ["wall", n] => built.push(format!("wall {n}")),
+                ["dummy", n] => built.push(format!("dummy {n}")),
+                _ => break,
+            }
+        }
+        let want = format!("({})", built.join(", "));
         assert!(
-            bound <= 1.3 * total,
-            "{}: {bound} against {total}",
+            size.contains(&want),
+            "{}: {size}\nbuilt {want}",
             case.display()
         );
     }
