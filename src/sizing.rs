@@ -130,6 +130,24 @@ impl Sizing {
                 hint: "Coarsen particles.spacing".into(),
             });
         }
+        // Snapshots and checkpoints go to their writers by one all-to-all whose counts are
+        // MPI's 32-bit integers: a rank's share of records (particles over ranks, by id) must
+        // fit them (one rank sends nothing).
+        let words = (Particles::<3>::RECORD + 3) as f64;
+        let share = self.particles / self.ranks as f64 * words;
+        if self.ranks > 1 && share > i32::MAX as f64 {
+            let ranks = (self.particles * words / i32::MAX as f64).ceil();
+            return Err(SimError::TooBig {
+                msg: format!(
+                    "{} on {} rank(s) give each rank {share:.3e} words of snapshot and \
+                     checkpoint records, past the {} that MPI's 32-bit counts address",
+                    self.particles_text(),
+                    self.ranks,
+                    i32::MAX
+                ),
+                hint: format!("Run on at least {ranks:.0} ranks"),
+            });
+        }
         let Some((limit, source)) = &self.limit else {
             return Ok(());
         };

@@ -348,6 +348,26 @@ fn a_case_too_big_for_memory_is_refused_before_building() {
         ),
         "{text}"
     );
+    // On two ranks (as `check` under mpirun sees it), past the 32-bit counts of the
+    // all-to-all that takes snapshots to their writers.
+    let case3 = root().join("cases/dam_break_3d.toml");
+    let o = Command::new(bin())
+        .args([
+            "check",
+            case3.to_str().unwrap(),
+            "--set",
+            "particles.spacing=0.0002",
+        ])
+        .args(["--set", "parallel.memory_per_rank=1000"])
+        .env("OMPI_COMM_WORLD_SIZE", "2")
+        .output()
+        .expect("cannot start mpsflow");
+    let text = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{text}");
+    assert!(
+        text.contains("past the 2147483647 that MPI's 32-bit counts address. Run on at least"),
+        "{text}"
+    );
     let (ok, text) = mpsflow(&["check", case, "--set", "parallel.memory_per_rank=-1"]);
     assert!(!ok, "{text}");
     assert!(
