@@ -1,8 +1,10 @@
-//! The size of a case before anything is built: an upper bound on the particles it makes
-//! (the lattice sites of the domain grown by the wall and dummy layers, from volumes alone),
-//! the memory one rank needs to start (today every rank builds the whole scene, then keeps
-//! its slab) and to run, and the memory a rank may use. `check` prints it; `check` and `run`
-//! refuse a case that does not fit, before the scene is made.
+//! The size of a case before anything is built: its particles per fluid, wall and dummy,
+//! counted site by site without storing any (`scene::count`), or above COUNT_PER_THREAD
+//! particles per thread an upper estimate from volumes (the regions' boxes within the
+//! domain, the wall and dummy layers); the memory one rank needs to build the scene (today
+//! every rank builds the whole scene, then keeps its slab) and to run; and the memory a rank
+//! may use. `check` prints it; `check` and `run` refuse a case that does not fit, before the
+//! scene is made.
 
 use crate::config::Case;
 use crate::error::SimError;
@@ -20,8 +22,9 @@ const STARTUP_BYTES_PER_SITE: usize = 3 * 8 + 3 * 8 + 4 + Particles::<3>::BYTES_
 /// What a case needs, from its geometry alone.
 #[derive(Debug, Clone)]
 pub struct Sizing {
-    /// Upper bound on the particles (fluid, wall and dummy): the sites of the regions' boxes in
-    /// the domain and of the wall and dummy layers.
+    /// The particles (fluid, wall and dummy): the exact total where counted, else an upper
+    /// estimate, the sites of the regions' boxes in the domain and of the wall and dummy
+    /// layers.
     pub particles: f64,
     /// Neighbours per particle in the bulk (the lattice's count within r_e).
     pub neighbours: f64,
