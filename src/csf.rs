@@ -338,6 +338,62 @@ mod tests {
         sum / wsum
     }
 
+    /// The fused walk of every phase's normal (`normals_into`) gives each phase's normal of
+    /// `normal` bit for bit: three fluids in bands across a hex lattice, walls along its
+    /// bottom, two phases with a surface energy.
+    #[test]
+    fn fused_normals_are_the_normals_of_each_phase() {
+        let dp = 0.001;
+        let re = 2.1 * dp;
+        let pos = Lattice::Hex.sites_in_box::<2>(dp, &[0.0, 0.0], &[0.0, 0.0], &[0.02, 0.02]);
+        let kind: Vec<Kind> = pos
+            .iter()
+            .map(|x| {
+                if x[1] < 0.002 {
+                    Kind::Wall
+                } else {
+                    Kind::Fluid
+                }
+            })
+            .collect();
+        let fluid: Vec<i32> = pos
+            .iter()
+            .zip(&kind)
+            .map(|(x, &k)| match k {
+                Kind::Fluid => ((x[1] + 0.3 * x[0]) / 0.006) as i32 % 3,
+                _ => -1,
+            })
+            .collect();
+        let ids: Vec<u64> = (0..pos.len() as u64).collect();
+        let grid = CellGrid::build(&pos, &ids, re);
+        let mut list = NeighborList::default();
+        build_list(&pos, pos.len(), re, &grid, &mut list, |_| true);
+        let csf = Csf {
+            phase: vec![0, 1, 2],
+            phase_density: vec![997.0, 935.0, 1.18],
+            energies: vec![(0, 0.052), (2, 0.02)],
+            l0: dp,
+            re,
+            n0: crate::lattice::LatticeConstants::compute::<2>(Lattice::Hex, dp, re).n0,
+            curvature: Curvature::Corrected,
+        };
+        let mut out = [Vector::<2>::zeros(); 2];
+        let mut nonzero = 0;
+        for i in (0..pos.len()).filter(|&i| kind[i] == Kind::Fluid) {
+            csf.normals_into(i, &pos, &kind, &fluid, &list, &mut out);
+            for (k, &(a, _)) in csf.energies.iter().enumerate() {
+                let n = csf.normal(a, i, &pos, &kind, &fluid, &list);
+                assert_eq!(
+                    out[k].map(f64::to_bits),
+                    n.map(f64::to_bits),
+                    "particle {i}"
+                );
+                nonzero += usize::from(n != Vector::<2>::zeros());
+            }
+        }
+        assert!(nonzero > 100, "{nonzero} nonzero normals");
+    }
+
     #[test]
     fn corrected_curvature_of_a_disk_is_one_over_r() {
         // Averaged over four placements of the disk on the lattice.
