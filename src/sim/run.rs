@@ -187,6 +187,16 @@ impl<const D: usize> Simulation<D> {
                 step: self.clock.step,
                 time: self.clock.time,
                 max_speed: comm.max(self.state.fluid_max_speed()),
+                remedy: if self.case.time.acceleration.is_some() {
+                    "Reduce time.cfl or time.acceleration"
+                } else {
+                    // The limit that held the seed cases and the Rayleigh-Plateau thread
+                    // where single interface particles were kicked
+                    // (docs/validation/seed-cases.md, rayleigh-plateau.md).
+                    "Reduce time.cfl, or set time.acceleration = 0.15 (a step limit from the \
+                     largest acceleration, which holds flows where single interface particles \
+                     are kicked)"
+                },
             });
         } else if 2.0 * dt > left {
             // Two equal steps to time.end, never a full one and a sliver: the PPE's
