@@ -277,7 +277,7 @@ fn corrected_curvature<const D: usize>(
 mod tests {
     use super::*;
     use crate::lattice::Lattice;
-    use crate::neighbor::{build_list, CellGrid};
+    use crate::neighbor::list_of_all;
 
     /// Mean kappa R over the particles with a reliable normal, weighted by |n| (as the force
     /// is), for a water disk of R = 10 d_p on the hex lattice in air.
@@ -291,10 +291,7 @@ mod tests {
             .iter()
             .map(|x| ((x - centre).norm() < r_disk) as i32)
             .collect();
-        let ids: Vec<u64> = (0..pos.len() as u64).collect();
-        let grid = CellGrid::build(&pos, &ids, re);
-        let mut list = NeighborList::default();
-        build_list(&pos, pos.len(), re, &grid, &mut list, |_| true);
+        let list = list_of_all(&pos, re);
         let csf = Csf {
             phase: vec![0, 1],
             phase_density: vec![1.18, 997.0],
@@ -364,10 +361,7 @@ mod tests {
                 _ => -1,
             })
             .collect();
-        let ids: Vec<u64> = (0..pos.len() as u64).collect();
-        let grid = CellGrid::build(&pos, &ids, re);
-        let mut list = NeighborList::default();
-        build_list(&pos, pos.len(), re, &grid, &mut list, |_| true);
+        let list = list_of_all(&pos, re);
         let csf = Csf {
             phase: vec![0, 1, 2],
             phase_density: vec![997.0, 935.0, 1.18],

@@ -431,6 +431,17 @@ pub fn build_list<const D: usize>(
     list.radius = radius;
 }
 
+/// The list of every particle of `pos` (all owned, ids their indices) at radius `re`: the
+/// neighbour set of the unit tests of the kernels.
+#[cfg(test)]
+pub(crate) fn list_of_all<const D: usize>(pos: &[Vector<D>], re: f64) -> NeighborList {
+    let ids: Vec<u64> = (0..pos.len() as u64).collect();
+    let grid = CellGrid::build(pos, &ids, re);
+    let mut list = NeighborList::default();
+    build_list(pos, pos.len(), re, &grid, &mut list, |_| true);
+    list
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -126,15 +126,7 @@ pub use crate::config::ShiftVelocity;
 mod tests {
     use super::*;
     use crate::lattice::{Lattice, LatticeConstants};
-    use crate::neighbor::{build_list, CellGrid};
-
-    fn list_of(pos: &[Vector<2>], re: f64) -> NeighborList {
-        let ids: Vec<u64> = (0..pos.len() as u64).collect();
-        let grid = CellGrid::build(pos, &ids, re);
-        let mut list = NeighborList::default();
-        build_list(pos, pos.len(), re, &grid, &mut list, |_| true);
-        list
-    }
+    use crate::neighbor::list_of_all as list_of;
 
     /// d_p = 1 mm, the shifting (A = 0.2) of the hex lattice at r_e = 2.1 d_p, and a hex
     /// patch [-0.01, 0.01]^2 of it.
