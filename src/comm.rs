@@ -121,8 +121,8 @@ impl Comm {
         }
     }
 
-    /// The raw MPI communicator for parallel HDF5 (the HDF5 seam), when MPI is initialised.
-    pub fn raw_for_hdf5(&self) -> Option<mpi::ffi::MPI_Comm> {
+    /// The raw MPI communicator for the HDF5 and hypre seams, when MPI is initialised.
+    pub fn raw(&self) -> Option<mpi::ffi::MPI_Comm> {
         self.world.as_ref().map(|w| w.as_raw())
     }
 

@@ -30,6 +30,10 @@ pub enum SimError {
     TooManyParticles { count: usize, limit: usize },
     #[error("the case is too big: {msg}. {hint}")]
     TooBig { msg: String, hint: String },
+    #[error("hypre's {call} failed with error code {code}: BoomerAMG could not set up or apply its hierarchy. Choose pressure.preconditioner = \"two_level_additive\", or change [pressure.amg] (for instance strong_threshold or smoother)")]
+    Hypre { call: &'static str, code: i32 },
+    #[error("pressure.preconditioner = \"boomeramg\" needs MPI initialised (run the mpsflow binary, with or without mpirun)")]
+    HypreNeedsMpi,
     #[error("pressure solve did not converge at step {step} (t = {time:.6e} s): relative residual {residual:.3e} after {iterations} iterations, tolerance {tolerance:.1e}. Reduce time.dt_max or time.cfl, raise pressure.max_iterations, or loosen pressure.tolerance")]
     CgNotConverged {
         step: u64,

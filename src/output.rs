@@ -459,7 +459,7 @@ fn write_h5(
     extra: Option<&CheckpointExtra>,
 ) -> Result<(), OutputError> {
     let e = h5_err(path);
-    let f = match comm.raw_for_hdf5() {
+    let f = match comm.raw() {
         Some(raw) if comm.size() > 1 => hdf5::File::with_options()
             .with_fapl(|p| p.mpio(raw, None))
             .create(path)
@@ -471,7 +471,7 @@ fn write_h5(
         f: &f,
         total: s.total,
         lo: s.offset,
-        collective: comm.size() > 1 && comm.raw_for_hdf5().is_some(),
+        collective: comm.size() > 1 && comm.raw().is_some(),
         own: Ok(()),
     };
     for (name, v) in wide {

@@ -369,3 +369,79 @@ fn per_phase_walls_are_bit_identical_on_any_number_of_ranks() {
         ],
     );
 }
+
+/// The last snapshot's pressure by id.
+fn last_pressure(out: &Path) -> HashMap<u64, f64> {
+    let snaps = snapshots(out);
+    let s = snaps.last().expect("no snapshot");
+    s.id.iter()
+        .copied()
+        .zip(s.pressure.iter().copied())
+        .collect()
+}
+
+/// BoomerAMG (`pressure.preconditioner = "boomeramg"`) smooths Gauss-Seidel within a rank
+/// and Jacobi across ranks, so two ranks are not one rank bit for bit. Both solve each
+/// step to the same relative residual (1e-8): after 5 steps the pressures agree to 1e-5
+/// of the largest one (measured: 3e-10 to 4e-10) and no particle has moved apart by more
+/// than 1e-9 m. The dam break has free-surface (Dirichlet) rows; the seed's closed tank is
+/// pure Neumann, where hypre's coarsest level is singular. Its iterations are at most a
+/// quarter of Jacobi's there (measured: 11.5 against 119.5).
+#[test]
+fn boomeramg_on_two_ranks_agrees_with_one_rank_within_the_solver_tolerance() {
+    let pre = "pressure.preconditioner=\"boomeramg\"";
+    for (case, name, dp) in [
+        ("dam_break_2d.toml", "amg_db2", None),
+        (
+            "bubble_water_oil.toml",
+            "amg_bwo",
+            Some("particles.spacing=0.004"),
+        ),
+    ] {
+        let mut extra = vec![pre];
+        extra.extend(dp);
+        let (a, b) = run_pair(case, name, 2, 5, &extra);
+        let (pa, pb) = (last_pressure(&a), last_pressure(&b));
+        assert_eq!(pa.len(), pb.len());
+        let pmax = pa.values().fold(0.0f64, |m, p| m.max(p.abs()));
+        let worst = pa
+            .iter()
+            .map(|(id, p)| (p - pb[id]).abs())
+            .fold(0.0f64, f64::max);
+        eprintln!(
+            "{case}: pressure differs by {:.3e} of its largest",
+            worst / pmax
+        );
+        assert!(
+            pmax > 0.0 && worst <= 1e-5 * pmax,
+            "{case}: {worst} of {pmax}"
+        );
+        let (xa, d) = last_state(&a);
+        let (xb, _) = last_state(&b);
+        for (id, x) in &xa {
+            for k in 0..d {
+                assert!((x[k] - xb[id][k]).abs() < 1e-9, "{case}: particle {id}");
+            }
+        }
+    }
+    let out = out_dir("amg_bwo_jacobi");
+    run_case_np(
+        1,
+        "bubble_water_oil.toml",
+        &out,
+        &[
+            "time.max_steps=5",
+            "time.end=100",
+            "output.interval=0",
+            "particles.spacing=0.004",
+            "pressure.preconditioner=\"jacobi\"",
+        ],
+    );
+    let mean = |d: &Path| {
+        let c = &read_stats(d)["cg_iterations"];
+        c.iter().sum::<f64>() / c.len() as f64
+    };
+    let (amg, jac) = (mean(&out_dir_keep("amg_bwo_np1")), mean(&out));
+    eprintln!("CG iterations: BoomerAMG {amg:.1}, Jacobi {jac:.1}");
+    assert!(amg <= 0.25 * jac, "BoomerAMG {amg} against Jacobi {jac}");
+}

@@ -49,6 +49,7 @@ macro_rules! choice {
     };
 }
 
+pub mod amg;
 pub mod collision;
 pub mod domain;
 pub mod fluid;
@@ -65,6 +66,7 @@ pub mod surface_tension;
 pub mod time;
 pub mod walls;
 
+pub use amg::{AmgCfg, AmgCoarsening, AmgSmoother};
 pub use collision::CollisionCfg;
 pub use domain::Domain;
 pub use fluid::{Fluid, GasKind, Interface};

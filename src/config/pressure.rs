@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::default_true;
+use super::AmgCfg;
 use crate::error::CaseError;
 
 choice! {
@@ -19,6 +20,8 @@ choice! {
         /// Jacobi plus the coarse solve on aggregates.
         #[default]
         TwoLevelAdditive = "two_level_additive",
+        /// hypre's BoomerAMG, one V-cycle per iteration (`[pressure.amg]`).
+        Boomeramg = "boomeramg",
     }
 }
 
@@ -101,9 +104,14 @@ pub struct PressureCfg {
     #[serde(default)]
     pub surface_density: f64,
     /// "two_level_additive" (the default: Jacobi plus an exact global coarse solve; the same
-    /// bits on any number of ranks) | "jacobi" | "ssor" | "two_level" (`pressure::precond`).
+    /// bits on any number of ranks) | "jacobi" | "ssor" | "two_level" (`pressure::precond`)
+    /// | "boomeramg" (hypre's algebraic multigrid, `pressure::boomeramg`; in builds with the
+    /// `boomeramg` feature).
     #[serde(default)]
     pub preconditioner: Preconditioner,
+    /// BoomerAMG's settings (`preconditioner = "boomeramg"` only).
+    #[serde(default)]
+    pub amg: AmgCfg,
     /// Pressure gradient: "pmin" (Koshizuka & Oka, stabilising) | "consistent" (p_i subtracted).
     #[serde(default)]
     pub gradient: GradientScheme,
@@ -158,6 +166,7 @@ impl Default for PressureCfg {
             surface_beta: default_surface_beta(),
             surface_density: 0.0,
             preconditioner: Preconditioner::default(),
+            amg: AmgCfg::default(),
             gradient: GradientScheme::default(),
             source: SourceScheme::default(),
             laplacian: LaplacianScheme::default(),
@@ -235,6 +244,16 @@ impl PressureCfg {
                 format!("must lie in [0, 1), got {}", self.surface_density),
             ));
         }
-        Ok(())
+        if self.preconditioner == Preconditioner::Boomeramg && !cfg!(feature = "boomeramg") {
+            return Err(inv(
+                "preconditioner",
+                "is \"boomeramg\", but this build of mpsflow has no BoomerAMG: it was built \
+                 without the `boomeramg` feature. Install hypre (scripts/setup installs \
+                 libhypre64m-dev) and rebuild with the default features, or choose \
+                 \"two_level_additive\""
+                    .into(),
+            ));
+        }
+        self.amg.validate()
     }
 }

@@ -15,6 +15,7 @@ use super::SUM_CHUNK as CH;
 use crate::comm::Reduce;
 
 mod general;
+pub use general::solve_with;
 #[cfg(test)]
 mod tests;
 

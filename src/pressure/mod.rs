@@ -4,6 +4,8 @@
 //! `coarse`) and the pressure gradient that corrects the velocity
 //! (`gradient`). Each sits behind a small enum selected from the case file.
 
+#[cfg(feature = "boomeramg")]
+pub mod boomeramg;
 pub mod cg;
 pub mod coarse;
 pub mod fixed;

@@ -37,7 +37,11 @@ impl Preconditioner {
         match self {
             // The additive form's coarse space needs the rows' boxes and the ranks
             // (`coarse::GlobalCoarse::new`); `cg::solve` builds it and fuses the loops.
-            Preconditioner::Jacobi | Preconditioner::TwoLevelAdditive => Factors::default(),
+            // BoomerAMG's hierarchy is `boomeramg::BoomerAmg`'s, and pressure::step gives it
+            // its own CG (`cg::solve_with`): `cg::solve` never sees it.
+            Preconditioner::Jacobi
+            | Preconditioner::TwoLevelAdditive
+            | Preconditioner::Boomeramg => Factors::default(),
             Preconditioner::Ssor => Factors {
                 blocks: (0..a.nrows().div_ceil(SSOR_BLOCK))
                     .into_par_iter()
@@ -57,7 +61,9 @@ impl Preconditioner {
     /// `coarse::GlobalCoarse::apply`, and `cg::solve` fuses both into its loops.
     pub fn apply(self, a: &CsrMatrix, f: &mut Factors, r: &[f64], z: &mut [f64]) {
         match self {
-            Preconditioner::Jacobi | Preconditioner::TwoLevelAdditive => {
+            Preconditioner::Jacobi
+            | Preconditioner::TwoLevelAdditive
+            | Preconditioner::Boomeramg => {
                 z.par_iter_mut()
                     .zip(r.par_iter())
                     .zip(a.diag.par_iter())

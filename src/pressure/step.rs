@@ -7,6 +7,7 @@ use rayon::prelude::*;
 
 use crate::comm::{Comm, Reduce};
 use crate::config::PressureCfg;
+use crate::error::SimError;
 use crate::forces::ParticleView;
 use crate::halo::{Halo, Periodic};
 use crate::neighbor::NeighborList;
@@ -37,6 +38,9 @@ pub(crate) struct PressureStep {
     /// The PPE's constants; `div_weight`, `pnd_weight` and `dt` are set each step.
     pub(crate) params: PpeParams,
     pub(crate) precond: Preconditioner,
+    /// BoomerAMG's hierarchy, kept between steps (`pressure.preconditioner = "boomeramg"`).
+    #[cfg(feature = "boomeramg")]
+    pub(crate) amg: Option<pressure::boomeramg::BoomerAmg>,
     /// The unknowns' boxes of the global coarse space (`two_level_additive` only) and the
     /// side of the finest boxes [m].
     pub(crate) boxes: pressure::Boxes,
@@ -81,7 +85,7 @@ impl PressureStep {
         dom: &StepDomain,
         st: &StepInputs<D>,
         timers: &mut Timers,
-    ) -> CgStats {
+    ) -> Result<CgStats, SimError> {
         let n_owned = st.p.n_owned;
         let (div_weight, pnd_weight) = self.source.weights(cfg.gamma_at(dt));
         let prm = PpeParams {
@@ -133,34 +137,72 @@ impl PressureStep {
         if self.precond == Preconditioner::TwoLevelAdditive {
             timers.time(Phase::Assembly, || self.box_keys(&st.p.pos, dom.periodic));
         }
-        let stats = timers.time(Phase::Cg, || {
-            let (halo, row_of) = (dom.halo, &self.ppe.row_of);
-            let nrows = self.ppe.matrix.nrows();
-            let per_phase = self.per_phase.as_ref();
-            pressure::solve(
-                &pressure::System {
-                    a: &self.ppe.matrix,
-                    b: &self.ppe.rhs,
-                    tol: cfg.tolerance,
-                    max_iter: cfg.max_iterations,
-                    comm,
-                    n_bound: dom.total,
-                    reproducible: cfg.reproducible,
-                },
-                &mut self.x,
-                self.precond,
-                &mut self.cg_ws,
-                &self.boxes,
-                |v: &mut [f64]| refresh_ghosts(halo, comm, n_owned, row_of, nrows, per_phase, v),
-            )
-        });
+        let stats = timers.time(Phase::Cg, || self.run_cg(cfg, comm, dom, st))?;
         if let Some(total_rows) = self.ppe_pure_neumann {
             timers.time(Phase::Cg, || {
                 self.zero_mean_solution(comm, total_rows, dom.total)
             });
         }
         timers.transfer(Phase::Cg, Phase::Halo, stats.refresh_seconds);
-        stats
+        Ok(stats)
+    }
+
+    /// CG on the assembled system with this step's preconditioner: mpsflow's own
+    /// (`pressure::solve`), or BoomerAMG's V-cycle in mpsflow's CG. Collective.
+    fn run_cg<const D: usize>(
+        &mut self,
+        cfg: &PressureCfg,
+        comm: &Comm,
+        dom: &StepDomain,
+        st: &StepInputs<D>,
+    ) -> Result<CgStats, SimError> {
+        let n_owned = st.p.n_owned;
+        let (halo, row_of) = (dom.halo, &self.ppe.row_of);
+        let nrows = self.ppe.matrix.nrows();
+        let per_phase = self.per_phase.as_ref();
+        let sys = pressure::System {
+            a: &self.ppe.matrix,
+            b: &self.ppe.rhs,
+            tol: cfg.tolerance,
+            max_iter: cfg.max_iterations,
+            comm,
+            n_bound: dom.total,
+            reproducible: cfg.reproducible,
+        };
+        let refresh =
+            |v: &mut [f64]| refresh_ghosts(halo, comm, n_owned, row_of, nrows, per_phase, v);
+        #[cfg(feature = "boomeramg")]
+        if self.precond == Preconditioner::Boomeramg {
+            let Some(amg) = self.amg.as_mut() else {
+                return Err(SimError::HypreNeedsMpi);
+            };
+            let Some(raw) = comm.raw() else {
+                return Err(SimError::HypreNeedsMpi);
+            };
+            let mut ids: Vec<u64> = self
+                .ppe
+                .particle_of
+                .iter()
+                .map(|&i| st.p.id[i as usize])
+                .collect();
+            ids.push(nrows as u64);
+            let inp = pressure::boomeramg::AmgInputs {
+                raw,
+                rank: comm.rank(),
+                ids: &ids,
+                singular: self.ppe_pure_neumann.is_some(),
+            };
+            let r = amg.solve(&sys, &mut self.x, &mut self.cg_ws, &inp, refresh);
+            return crate::sim::agree(comm, r);
+        }
+        Ok(pressure::solve(
+            &sys,
+            &mut self.x,
+            self.precond,
+            &mut self.cg_ws,
+            &self.boxes,
+            refresh,
+        ))
     }
 
     /// Warm start: the last pressures of the unknowns, then of the ghost unknowns and the

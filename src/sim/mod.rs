@@ -173,7 +173,7 @@ impl<const D: usize> Simulation<D> {
                     &domain.step_view(),
                     &state.step_inputs(),
                     t,
-                );
+                )?;
                 diag.record_cg(&st);
                 if !st.converged {
                     return Err(SimError::CgNotConverged {

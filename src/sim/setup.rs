@@ -298,6 +298,9 @@ fn build_pressure<const D: usize>(
             wall_fluid_density,
         },
         precond: case.pressure.preconditioner,
+        #[cfg(feature = "boomeramg")]
+        amg: (case.pressure.preconditioner == pressure::Preconditioner::Boomeramg)
+            .then(|| pressure::boomeramg::BoomerAmg::new(&case.pressure.amg, D)),
         accel_max: 0.0,
         boxes: pressure::Boxes {
             dim: D,

@@ -78,6 +78,26 @@ pub(super) fn solve_general<R: Reduce>(
     x: &mut [f64],
     pre: Preconditioner,
     ws: &mut CgWork,
+    refresh: impl FnMut(&mut [f64]),
+) -> CgStats {
+    let mut factors = pre.setup(sys.a, x.len());
+    let a = sys.a;
+    solve_with(
+        sys,
+        x,
+        ws,
+        |r: &[f64], z: &mut [f64]| pre.apply(a, &mut factors, r, z),
+        refresh,
+    )
+}
+
+/// Preconditioned CG with z = M^-1 r made by `apply(r, z)` (over the rows; M symmetric
+/// positive definite), its dot products each their own pass.
+pub fn solve_with<R: Reduce>(
+    sys: &System<R>,
+    x: &mut [f64],
+    ws: &mut CgWork,
+    mut apply: impl FnMut(&[f64], &mut [f64]),
     mut refresh: impl FnMut(&mut [f64]),
 ) -> CgStats {
     let System { a, b, comm, .. } = *sys;
@@ -89,7 +109,6 @@ pub(super) fn solve_general<R: Reduce>(
     ws.z.resize(n, 0.0);
     ws.p.resize(n_ext, 0.0);
     ws.q.resize(n, 0.0);
-    let mut factors = pre.setup(a, n_ext);
     let CgWork { r, p, q, z, .. } = ws;
     {
         let xs: &[f64] = x;
@@ -97,7 +116,7 @@ pub(super) fn solve_general<R: Reduce>(
             .enumerate()
             .for_each(|(i, ri)| *ri = b[i] - a.row_times(i, xs));
     }
-    pre.apply(a, &mut factors, r, z);
+    apply(r, z);
     let [bb, rr0, rz0] = {
         let (rs, zs): (&[f64], &[f64]) = (r, z);
         dots(n, n_bound, reproducible, comm, |i| {
@@ -127,7 +146,7 @@ pub(super) fn solve_general<R: Reduce>(
                     *ri -= alpha * qs[i];
                 });
         }
-        pre.apply(a, &mut factors, r, z);
+        apply(r, z);
         let [rr, rz_new] = {
             let (rs, zs): (&[f64], &[f64]) = (r, z);
             dots(n, n_bound, reproducible, comm, |i| {
