@@ -30,7 +30,7 @@ pub enum SimError {
     TooManyParticles { count: usize, limit: usize },
     #[error("the case is too big: {msg}. {hint}")]
     TooBig { msg: String, hint: String },
-    #[error("hypre's {call} failed with error code {code}: BoomerAMG could not set up or apply its hierarchy. Choose pressure.preconditioner = \"two_level_additive\", or change [pressure.amg] (for instance strong_threshold or smoother)")]
+    #[error("hypre's {call} failed with error code {code}: BoomerAMG could not set up or apply its hierarchy. Choose pressure.preconditioner = \"two_level_additive\", or change [pressure.amg] (a lower filter, another strong_threshold or smoother)")]
     Hypre { call: &'static str, code: i32 },
     #[error("pressure.preconditioner = \"boomeramg\" needs MPI initialised (run the mpsflow binary, with or without mpirun)")]
     HypreNeedsMpi,

@@ -383,10 +383,10 @@ fn last_pressure(out: &Path) -> HashMap<u64, f64> {
 /// BoomerAMG (`pressure.preconditioner = "boomeramg"`) smooths Gauss-Seidel within a rank
 /// and Jacobi across ranks, so two ranks are not one rank bit for bit. Both solve each
 /// step to the same relative residual (1e-8): after 5 steps the pressures agree to 1e-5
-/// of the largest one (measured: 3e-10 to 4e-10) and no particle has moved apart by more
+/// of the largest one (measured: 2e-10 to 3e-10) and no particle has moved apart by more
 /// than 1e-9 m. The dam break has free-surface (Dirichlet) rows; the seed's closed tank is
 /// pure Neumann, where hypre's coarsest level is singular. Its iterations are at most a
-/// quarter of Jacobi's there (measured: 11.5 against 119.5).
+/// quarter of Jacobi's there (measured: 12.0 against 119.5).
 #[test]
 fn boomeramg_on_two_ranks_agrees_with_one_rank_within_the_solver_tolerance() {
     let pre = "pressure.preconditioner=\"boomeramg\"";

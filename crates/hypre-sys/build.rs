@@ -11,20 +11,28 @@ fn main() {
     println!("cargo:rerun-if-env-changed=HYPRE_LIB_DIR");
     println!("cargo:rerun-if-env-changed=HYPRE_LIB");
     let include = env::var("HYPRE_INCLUDE_DIR").unwrap_or_else(|_| "/usr/include/hypre64m".into());
+    println!("cargo:rustc-check-cfg=cfg(hypre_openmp)");
+    let out = PathBuf::from(env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     if !PathBuf::from(&include).join("HYPRE.h").exists() {
-        panic!(
-            "hypre-sys: {include}/HYPRE.h not found. Install hypre's 64-bit-index build \
-             (Debian: apt-get install libhypre64m-dev, or run scripts/setup), set \
-             HYPRE_INCLUDE_DIR, or build mpsflow with --no-default-features (no BoomerAMG)."
+        // No hypre: no bindings, and the crates above leave BoomerAMG out (they read
+        // `available` as DEP_HYPRE64M_AVAILABLE). The build says so.
+        println!(
+            "cargo:warning=hypre not found ({include}/HYPRE.h): this build has no BoomerAMG. \
+             Install hypre's 64-bit-index build (Debian: apt-get install libhypre64m-dev, \
+             or run scripts/setup) or set HYPRE_INCLUDE_DIR, then rebuild."
         );
+        println!("cargo:available=0");
+        std::fs::write(out.join("bindings.rs"), "")
+            .expect("hypre-sys: cannot write the (empty) bindings");
+        return;
     }
+    println!("cargo:available=1");
     if let Ok(dir) = env::var("HYPRE_LIB_DIR") {
         println!("cargo:rustc-link-search=native={dir}");
     }
     let lib = env::var("HYPRE_LIB").unwrap_or_else(|_| "HYPRE64m".into());
     println!("cargo:rustc-link-lib={lib}");
     // A build with OpenMP: its threads are set to the caller's (`omp_set_num_threads`).
-    println!("cargo:rustc-check-cfg=cfg(hypre_openmp)");
     let config =
         std::fs::read_to_string(PathBuf::from(&include).join("HYPRE_config.h")).unwrap_or_default();
     if config.contains("#define HYPRE_USING_OPENMP") {
@@ -49,7 +57,6 @@ fn main() {
     let bindings = b
         .generate()
         .expect("hypre-sys: bindgen failed on hypre's headers");
-    let out = PathBuf::from(env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     bindings
         .write_to_file(out.join("bindings.rs"))
         .expect("hypre-sys: cannot write the bindings");

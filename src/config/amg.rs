@@ -83,6 +83,13 @@ pub struct AmgCfg {
     /// followed its setup (or when the rows change).
     #[serde(default = "default_rebuild_growth")]
     pub rebuild_growth: f64,
+    /// Off-diagonal entries below filter x min(a_ii, a_jj) (but never a row's largest) are
+    /// moved onto the diagonal of the matrix BoomerAMG builds its hierarchy on and smooths
+    /// with; CG still solves the whole matrix. 0 keeps every entry. In 3D the nearest
+    /// neighbours' entries are about 0.05 of the diagonal: at 0.05 and above the hierarchy
+    /// falls apart.
+    #[serde(default = "default_filter")]
+    pub filter: f64,
     /// hypre's own report on stdout: 0 none, 1 each setup's levels and complexities.
     #[serde(default)]
     pub print_level: u32,
@@ -96,6 +103,9 @@ fn default_interp_max_elements() -> u32 {
 }
 fn default_sweeps() -> u32 {
     1
+}
+fn default_filter() -> f64 {
+    0.02
 }
 fn default_rebuild_growth() -> f64 {
     1.5
@@ -112,6 +122,7 @@ impl Default for AmgCfg {
             sweeps: default_sweeps(),
             rebuild_growth: default_rebuild_growth(),
             print_level: 0,
+            filter: default_filter(),
         }
     }
 }
@@ -152,6 +163,16 @@ impl AmgCfg {
             return Err(inv(
                 "sweeps",
                 format!("must lie in 1..=10, got {}", self.sweeps),
+            ));
+        }
+        if !(0.0..0.2).contains(&self.filter) {
+            return Err(inv(
+                "filter",
+                format!(
+                    "must lie in [0, 0.2), got {} (the nearest neighbours' entries are about \
+                     0.05 of the diagonal in 3D, 0.13 in 2D)",
+                    self.filter
+                ),
             ));
         }
         if self.print_level > 1 {

@@ -244,13 +244,13 @@ impl PressureCfg {
                 format!("must lie in [0, 1), got {}", self.surface_density),
             ));
         }
-        if self.preconditioner == Preconditioner::Boomeramg && !cfg!(feature = "boomeramg") {
+        if self.preconditioner == Preconditioner::Boomeramg && !cfg!(hypre) {
             return Err(inv(
                 "preconditioner",
                 "is \"boomeramg\", but this build of mpsflow has no BoomerAMG: it was built \
-                 without the `boomeramg` feature. Install hypre (scripts/setup installs \
-                 libhypre64m-dev) and rebuild with the default features, or choose \
-                 \"two_level_additive\""
+                 without hypre (hypre's headers were not found, or the `boomeramg` feature \
+                 was off). Install hypre (scripts/setup installs libhypre64m-dev) and \
+                 rebuild with the default features, or choose \"two_level_additive\""
                     .into(),
             ));
         }

@@ -18,6 +18,7 @@ use std::ptr;
 use std::time::Instant;
 
 use hypre_sys as h;
+use rayon::prelude::*;
 
 use super::cg::{solve_with, CgStats, CgWork, System};
 use crate::comm::Reduce;
@@ -43,7 +44,11 @@ fn check(call: &'static str, code: h::HYPRE_Int) -> Result<(), SimError> {
 fn init() -> Result<(), SimError> {
     static INIT: std::sync::OnceLock<h::HYPRE_Int> = std::sync::OnceLock::new();
     // SAFETY: HYPRE_Init needs MPI initialised, which the caller's communicator shows.
-    let code = *INIT.get_or_init(|| unsafe { h::HYPRE_Init() });
+    let code = *INIT.get_or_init(|| {
+        // A hypre built with OpenMP takes as many threads as rayon (no-op otherwise).
+        h::set_threads(rayon::current_num_threads());
+        unsafe { h::HYPRE_Init() }
+    });
     check("HYPRE_Init", code)
 }
 
@@ -224,19 +229,27 @@ impl BoomerAmg {
         let counts = sys.comm.all_gather_i64_vec(&[n as i64]);
         let lo: i64 = counts[..inp.rank].iter().sum();
         let hi = lo + n as i64 - 1;
-        self.rows.clear();
-        self.rows.extend(lo..=hi);
-        let cols = global_columns(lo, n, x.len(), &mut refresh);
-        let matrix = assemble(inp.raw, a, lo, hi, &cols)?;
+        if inp.ids.len() != n {
+            return Err(SimError::Hypre {
+                call: "row numbering (one particle id per row)",
+                code: -1,
+            });
+        }
+        let sorted = number_rows(lo, inp.ids, &mut self.rows);
+        let cols = global_columns(&self.rows, x.len(), &mut refresh);
+        let filter =
+            (self.cfg.filter > 0.0).then(|| Filter::new(a, x.len(), self.cfg.filter, &mut refresh));
+        let matrix = assemble(inp.raw, a, lo, hi, &self.rows, &cols, filter.as_ref())?;
         let same = self
             .hier
             .as_ref()
-            .is_some_and(|hr| hr.layout.lo == lo && hr.layout.ids == inp.ids);
+            .is_some_and(|hr| hr.layout.lo == lo && hr.layout.ids == sorted);
         // Rebuild on every rank where any rank must.
         let rebuild = sys.comm.max(if same && !self.stale { 0.0 } else { 1.0 }) > 0.0;
+        let setups_before = self.setups;
         let current = if rebuild {
             self.hier = None;
-            self.setup(inp, matrix, lo, hi)?;
+            self.setup(inp, matrix, lo, hi, sorted)?;
             None
         } else {
             Some(matrix)
@@ -283,6 +296,7 @@ impl BoomerAmg {
         let mut st = solve_with(sys, x, ws, apply, refresh);
         drop(current);
         st.coarse_seconds = setup_seconds;
+        st.setups = (self.setups - setups_before) as u32;
         // hypre's calls fail alike on every rank (they are collective), so the error is
         // the same everywhere; a rank that alone failed stops the job through the caller.
         if let Some(e) = failure {
@@ -305,6 +319,7 @@ impl BoomerAmg {
         matrix: IjMatrix,
         lo: i64,
         hi: i64,
+        sorted_ids: Vec<u64>,
     ) -> Result<(), SimError> {
         let b = IjVector::new(inp.raw, lo, hi)?;
         let x = IjVector::new(inp.raw, lo, hi)?;
@@ -328,7 +343,7 @@ impl BoomerAmg {
             x,
             layout: Layout {
                 lo,
-                ids: inp.ids.to_vec(),
+                ids: sorted_ids,
             },
             iterations: 0,
         });
@@ -399,54 +414,116 @@ impl BoomerAmg {
     }
 }
 
-/// The global index of every column: this rank's rows lo.., then each ghost column's row
-/// on its owner, carried by the CG's own refresh.
-fn global_columns(
-    lo: i64,
-    n: usize,
-    n_ext: usize,
-    refresh: &mut impl FnMut(&mut [f64]),
-) -> Vec<i64> {
+/// Numbers this rank's rows for hypre: row r becomes global row `rows[r]`, lo plus its place
+/// among the rows sorted by particle id (stable: a wall's extra rows keep their order after
+/// its first). A re-sort of the particles then leaves the numbering, and so the kept
+/// hierarchy, as it is. Returns the sorted ids (the layout).
+fn number_rows(lo: i64, ids: &[u64], rows: &mut Vec<i64>) -> Vec<u64> {
+    let mut order: Vec<u32> = (0..ids.len() as u32).collect();
+    order.par_sort_by_key(|&r| ids[r as usize]);
+    rows.clear();
+    rows.resize(ids.len(), 0);
+    for (k, &r) in order.iter().enumerate() {
+        rows[r as usize] = lo + k as i64;
+    }
+    order.iter().map(|&r| ids[r as usize]).collect()
+}
+
+/// The global index of every column: this rank's rows' `rows`, then each ghost column's
+/// row on its owner, carried by the CG's own refresh.
+fn global_columns(rows: &[i64], n_ext: usize, refresh: &mut impl FnMut(&mut [f64])) -> Vec<i64> {
     let mut g = vec![0.0f64; n_ext];
-    for (r, v) in g[..n].iter_mut().enumerate() {
-        *v = (lo + r as i64) as f64;
+    for (v, &r) in g.iter_mut().zip(rows) {
+        *v = r as f64;
     }
     refresh(&mut g);
     g.iter().map(|&v| v as i64).collect()
 }
 
-/// This step's matrix as a hypre IJ matrix over rows lo..=hi: each row's diagonal, then
-/// its off-diagonal entries with their global columns.
+/// The filter of the matrix handed to BoomerAMG (`pressure.amg.filter`): an off-diagonal
+/// entry is moved onto the diagonal where it is below theta min(a_ii, a_jj), unless it is
+/// the largest of row i or of row j. The test is symmetric (the diagonals and row maxima of
+/// the ghost columns come from their owners), so the filtered matrix stays symmetric, and
+/// moving an entry onto the diagonal keeps the row sums: it stays positive (semi)definite,
+/// as the PPE is, and no row is left without a neighbour.
+struct Filter {
+    diag: Vec<f64>,
+    max: Vec<f64>,
+    theta: f64,
+}
+
+impl Filter {
+    fn new(
+        a: &super::CsrMatrix,
+        n_ext: usize,
+        theta: f64,
+        refresh: &mut impl FnMut(&mut [f64]),
+    ) -> Filter {
+        let n = a.nrows();
+        let mut diag = vec![0.0f64; n_ext];
+        diag[..n].copy_from_slice(&a.diag);
+        refresh(&mut diag);
+        let mut max = vec![0.0f64; n_ext];
+        max[..n].par_iter_mut().enumerate().for_each(|(i, m)| {
+            *m = a.vals[a.row_ptr[i]..a.row_ptr[i + 1]]
+                .iter()
+                .fold(0.0f64, |m, v| m.max(v.abs()));
+        });
+        refresh(&mut max);
+        Filter { diag, max, theta }
+    }
+
+    /// Whether entry (i, c) of value v is moved onto the diagonal.
+    #[inline]
+    fn drops(&self, i: usize, c: usize, v: f64) -> bool {
+        let v = v.abs();
+        v < self.theta * self.diag[i].min(self.diag[c]) && v < self.max[i] && v < self.max[c]
+    }
+}
+
+/// This step's matrix as a hypre IJ matrix over the global rows lo..=hi (row i of `a` is
+/// global row `rows[i]`): each row's diagonal, then its off-diagonal entries with their
+/// global columns; with `filter`, less its weak entries (`Filter`).
 fn assemble(
     comm: h::MPI_Comm,
     a: &super::CsrMatrix,
     lo: i64,
     hi: i64,
+    rows: &[i64],
     cols_global: &[i64],
+    filter: Option<&Filter>,
 ) -> Result<IjMatrix, SimError> {
     let n = a.nrows();
     let nnz = a.vals.len() + n;
     let mut ncols = Vec::with_capacity(n);
-    let mut diag_sizes = Vec::with_capacity(n);
-    let mut offd_sizes = Vec::with_capacity(n);
+    // Indexed by the global row less lo, as hypre reads them.
+    let mut diag_sizes = vec![0; n];
+    let mut offd_sizes = vec![0; n];
     let mut cols = Vec::with_capacity(nnz);
     let mut vals = Vec::with_capacity(nnz);
-    for i in 0..n {
+    for (i, &row) in rows.iter().enumerate() {
         let (s, e) = (a.row_ptr[i], a.row_ptr[i + 1]);
-        cols.push(lo + i as i64);
+        let at = vals.len();
+        cols.push(row);
         vals.push(a.diag[i]);
-        let mut local = 1;
+        let (mut local, mut all) = (1, 1);
         for k in s..e {
             let c = a.cols[k] as usize;
+            let v = a.vals[k];
+            if filter.is_some_and(|f| f.drops(i, c, v)) {
+                vals[at] += v;
+                continue;
+            }
             local += usize::from(c < n);
+            all += 1;
             cols.push(cols_global[c]);
-            vals.push(a.vals[k]);
+            vals.push(v);
         }
-        ncols.push((e - s + 1) as h::HYPRE_Int);
-        diag_sizes.push(local as h::HYPRE_Int);
-        offd_sizes.push((e - s + 1 - local) as h::HYPRE_Int);
+        ncols.push(all as h::HYPRE_Int);
+        let k = (row - lo) as usize;
+        diag_sizes[k] = local as h::HYPRE_Int;
+        offd_sizes[k] = (all - local) as h::HYPRE_Int;
     }
-    let rows: Vec<i64> = (lo..=hi).collect();
     let mut m: h::HYPRE_IJMatrix = ptr::null_mut();
     // SAFETY: a valid communicator and square range; the arrays have n rows and nnz
     // entries, as the calls are told.

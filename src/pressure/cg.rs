@@ -31,10 +31,12 @@ pub struct CgStats {
     pub matvec_bytes: f64,
     /// Seconds spent refreshing ghost entries before the products.
     pub refresh_seconds: f64,
-    /// Seconds spent building the coarse space of `two_level_additive`: the rank-local sums
-    /// of A_c's entries, then their gather, merge and factorisation (replicated on every
-    /// rank).
+    /// Seconds spent building the coarse space of `two_level_additive` (the rank-local sums
+    /// of A_c's entries, then their gather, merge and factorisation, replicated on every
+    /// rank), or handing the matrix to hypre and building BoomerAMG's hierarchy.
     pub coarse_seconds: f64,
+    /// Hierarchies built for this solve (BoomerAMG: 0 where the last one was kept).
+    pub setups: u32,
 }
 
 impl CgStats {

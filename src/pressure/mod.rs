@@ -4,7 +4,7 @@
 //! `coarse`) and the pressure gradient that corrects the velocity
 //! (`gradient`). Each sits behind a small enum selected from the case file.
 
-#[cfg(feature = "boomeramg")]
+#[cfg(hypre)]
 pub mod boomeramg;
 pub mod cg;
 pub mod coarse;

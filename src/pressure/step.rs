@@ -39,7 +39,7 @@ pub(crate) struct PressureStep {
     pub(crate) params: PpeParams,
     pub(crate) precond: Preconditioner,
     /// BoomerAMG's hierarchy, kept between steps (`pressure.preconditioner = "boomeramg"`).
-    #[cfg(feature = "boomeramg")]
+    #[cfg(hypre)]
     pub(crate) amg: Option<pressure::boomeramg::BoomerAmg>,
     /// The unknowns' boxes of the global coarse space (`two_level_additive` only) and the
     /// side of the finest boxes [m].
@@ -171,7 +171,7 @@ impl PressureStep {
         };
         let refresh =
             |v: &mut [f64]| refresh_ghosts(halo, comm, n_owned, row_of, nrows, per_phase, v);
-        #[cfg(feature = "boomeramg")]
+        #[cfg(hypre)]
         if self.precond == Preconditioner::Boomeramg {
             let Some(amg) = self.amg.as_mut() else {
                 return Err(SimError::HypreNeedsMpi);
@@ -179,13 +179,12 @@ impl PressureStep {
             let Some(raw) = comm.raw() else {
                 return Err(SimError::HypreNeedsMpi);
             };
-            let mut ids: Vec<u64> = self
+            let ids: Vec<u64> = self
                 .ppe
                 .particle_of
                 .iter()
                 .map(|&i| st.p.id[i as usize])
                 .collect();
-            ids.push(nrows as u64);
             let inp = pressure::boomeramg::AmgInputs {
                 raw,
                 rank: comm.rank(),

@@ -22,6 +22,8 @@ pub(crate) struct Diagnostics {
     pub(crate) cg_matvec_bytes: f64,
     /// Seconds building the additive preconditioner's coarse space (within the CG phase).
     pub(crate) cg_coarse_s: f64,
+    /// Preconditioner hierarchies built (BoomerAMG).
+    pub(crate) cg_setups: u64,
     pub(crate) last_cg: (usize, f64),
     /// The phases each step ran, in order, when traced (tests).
     pub(crate) trace: Option<Vec<StepPhase>>,
@@ -35,6 +37,7 @@ impl Diagnostics {
         self.cg_matvec_s += st.matvec_seconds;
         self.cg_matvec_bytes += st.matvec_bytes;
         self.cg_coarse_s += st.coarse_seconds;
+        self.cg_setups += u64::from(st.setups);
         self.last_cg = (st.iterations, st.residual);
     }
 }

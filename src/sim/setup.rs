@@ -298,7 +298,7 @@ fn build_pressure<const D: usize>(
             wall_fluid_density,
         },
         precond: case.pressure.preconditioner,
-        #[cfg(feature = "boomeramg")]
+        #[cfg(hypre)]
         amg: (case.pressure.preconditioner == pressure::Preconditioner::Boomeramg)
             .then(|| pressure::boomeramg::BoomerAmg::new(&case.pressure.amg, D)),
         accel_max: 0.0,

@@ -28,6 +28,11 @@ pub struct Summary {
     pub cg_mean_iterations: f64,
     pub cg_max_iterations: usize,
     pub cg_matvec_gbytes_per_s: f64,
+    /// The preconditioner's set-up (`two_level_additive`'s coarse space, BoomerAMG's
+    /// matrix hand-over and hierarchy) over the CG phase, on the rank where it took longest.
+    pub cg_setup_share: f64,
+    /// BoomerAMG hierarchies built over the run (0 for the other preconditioners).
+    pub cg_setups: u64,
     pub neighbours_per_particle: f64,
     /// The share of the neighbour pairs in the rows of wall particles (dummies have none):
     /// about the walls' share of the search and of the neighbour loops.
@@ -92,10 +97,16 @@ impl Summary {
             self.cg_mean_iterations, self.cg_max_iterations, self.cg_matvec_gbytes_per_s
         );
         if let Some(r0) = self.per_rank.first().filter(|r| r.coarse_seconds > 0.0) {
+            let setups = if self.cg_setups > 0 {
+                format!(", {} hierarchies built", self.cg_setups)
+            } else {
+                String::new()
+            };
             println!(
-                "CG coarse set-up (two_level_additive, within the CG phase): {:.3} us per \
-                 particle-step on rank 0",
-                r0.coarse_seconds * 1e6 / (self.particles.max(1) as f64 * self.steps.max(1) as f64)
+                "CG preconditioner set-up (within the CG phase): {:.3} us per particle-step on \
+                 rank 0, {:.1}% of the CG phase{setups}",
+                r0.coarse_seconds * 1e6 / (self.particles.max(1) as f64 * self.steps.max(1) as f64),
+                100.0 * self.cg_setup_share
             );
         }
         println!("time per particle-step by phase [us]:");
@@ -283,6 +294,15 @@ impl<const D: usize> Simulation<D> {
             } else {
                 0.0
             },
+            cg_setup_share: {
+                let cg = comm.max(self.diag.timers.seconds(Phase::Cg));
+                if cg > 0.0 {
+                    comm.max(self.diag.cg_coarse_s) / cg
+                } else {
+                    0.0
+                }
+            },
+            cg_setups: self.diag.cg_setups,
             neighbours_per_particle: neighbours,
             wall_pair_share: wall_pairs / (neighbours * n as f64).max(1.0),
             fluid_wall_pair_share: fluid_wall_pairs / fluid_pairs.max(1.0),
