@@ -305,9 +305,10 @@ impl BoomerAmg {
         if let Some(hr) = self.hier.as_mut() {
             if hr.iterations == 0 {
                 hr.iterations = st.iterations.max(1);
-            } else if st.iterations as f64 > self.cfg.rebuild_growth * hr.iterations as f64 {
-                self.stale = true;
             }
+            // rebuild_growth = 1: a new hierarchy at every step.
+            let limit = self.cfg.rebuild_growth * hr.iterations as f64;
+            self.stale = self.cfg.rebuild_growth <= 1.0 || st.iterations as f64 > limit;
         }
         Ok(st)
     }
@@ -441,8 +442,8 @@ fn global_columns(rows: &[i64], n_ext: usize, refresh: &mut impl FnMut(&mut [f64
 }
 
 /// The filter of the matrix handed to BoomerAMG (`pressure.amg.filter`): an off-diagonal
-/// entry is moved onto the diagonal where it is below theta min(a_ii, a_jj), unless it is
-/// the largest of row i or of row j. The test is symmetric (the diagonals and row maxima of
+/// entry is moved onto the diagonal (`Filter::diagonal`) where it is below
+/// theta min(a_ii, a_jj), unless it is the largest of row i or of row j. The test is symmetric (the diagonals and row maxima of
 /// the ghost columns come from their owners), so the filtered matrix stays symmetric, and
 /// moving an entry onto the diagonal keeps the row sums: it stays positive (semi)definite,
 /// as the PPE is, and no row is left without a neighbour.
@@ -471,6 +472,18 @@ impl Filter {
         });
         refresh(&mut max);
         Filter { diag, max, theta }
+    }
+
+    /// The diagonal of a filtered row: the sum of its kept entries' magnitudes and of what the
+    /// row's diagonal held beyond all of them (its Dirichlet and compressibility terms), by a
+    /// relative 1e-10 more than the kept sum. A pure-Neumann row of A sums to zero; summed
+    /// anew its filtered form could sum to -1e-15 of the diagonal, and a matrix so slightly
+    /// indefinite stalls the CG that its V-cycle preconditions (measured on the seed case at
+    /// d_p = 1.48 mm).
+    fn diagonal(diag: f64, kept: f64, total: f64) -> f64 {
+        let beyond = diag - total;
+        let beyond = if beyond > 1e-12 * diag { beyond } else { 0.0 };
+        kept * (1.0 + 1e-10) + beyond
     }
 
     /// Whether entry (i, c) of value v is moved onto the diagonal.
@@ -507,17 +520,22 @@ fn assemble(
         cols.push(row);
         vals.push(a.diag[i]);
         let (mut local, mut all) = (1, 1);
+        let (mut kept, mut total) = (0.0f64, 0.0f64);
         for k in s..e {
             let c = a.cols[k] as usize;
             let v = a.vals[k];
+            total += v.abs();
             if filter.is_some_and(|f| f.drops(i, c, v)) {
-                vals[at] += v;
                 continue;
             }
+            kept += v.abs();
             local += usize::from(c < n);
             all += 1;
             cols.push(cols_global[c]);
             vals.push(v);
+        }
+        if filter.is_some() && all <= e - s {
+            vals[at] = Filter::diagonal(a.diag[i], kept, total);
         }
         ncols.push(all as h::HYPRE_Int);
         let k = (row - lo) as usize;
