@@ -198,7 +198,7 @@ fn a_bad_choice_name_names_the_key_and_the_valid_names() {
         ),
         (
             "pressure.preconditioner=\"ilu\"",
-            "unknown variant `ilu`, expected one of `jacobi`, `ssor`, `two_level`, `two_level_additive`\nin `pressure.preconditioner`\n",
+            "unknown variant `ilu`, expected one of `auto`, `jacobi`, `ssor`, `two_level`, `two_level_additive`, `boomeramg`\nin `pressure.preconditioner`\n",
         ),
         (
             "shifting.model=\"fick\"",

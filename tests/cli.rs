@@ -221,7 +221,15 @@ fn check_says_which_preconditioners_give_the_same_bits_on_any_number_of_ranks() 
             .to_string()
     };
     let any = "bit-identical on any number of ranks and threads";
-    assert!(line(&[]).contains(any), "{}", line(&[]));
+    // The default, `auto`, is two_level_additive on this small case, and says why.
+    let default = line(&[]);
+    assert!(default.contains(any), "{default}");
+    assert!(
+        default.contains("two_level_additive (auto, 4.126e3 particles: below 3e5 particles)"),
+        "{default}"
+    );
+    let amg = line(&["pressure.preconditioner=\"boomeramg\""]);
+    assert!(amg.contains("depend on the number of ranks"), "{amg}");
     let additive = line(&["pressure.preconditioner=\"two_level_additive\""]);
     assert!(additive.contains(any), "{additive}");
     let local = line(&["pressure.preconditioner=\"two_level\""]);

@@ -11,6 +11,10 @@ choice! {
     /// The preconditioner of the pressure CG (`pressure.preconditioner`, pressure/precond.rs).
     #[derive(Default)]
     pub enum Preconditioner {
+        /// `boomeramg` from `AUTO_BOOMERAMG_PARTICLES` particles where the build has hypre,
+        /// else `two_level_additive` (`PressureCfg::resolve_preconditioner`).
+        #[default]
+        Auto = "auto",
         /// z = D^-1 r.
         Jacobi = "jacobi",
         /// Block symmetric Gauss-Seidel.
@@ -18,7 +22,6 @@ choice! {
         /// Jacobi smoothing around a coarse solve on aggregates.
         TwoLevel = "two_level",
         /// Jacobi plus the coarse solve on aggregates.
-        #[default]
         TwoLevelAdditive = "two_level_additive",
         /// hypre's BoomerAMG, one V-cycle per iteration (`[pressure.amg]`).
         Boomeramg = "boomeramg",
@@ -103,10 +106,11 @@ pub struct PressureCfg {
     /// this test; 0.97 is the classic PND criterion of Koshizuka & Oka).
     #[serde(default)]
     pub surface_density: f64,
-    /// "two_level_additive" (the default: Jacobi plus an exact global coarse solve; the same
-    /// bits on any number of ranks) | "jacobi" | "ssor" | "two_level" (`pressure::precond`)
-    /// | "boomeramg" (hypre's algebraic multigrid, `pressure::boomeramg`; in builds with the
-    /// `boomeramg` feature).
+    /// "auto" (the default: "boomeramg" from AUTO_BOOMERAMG_PARTICLES particles, where the
+    /// build has hypre, else "two_level_additive") | "two_level_additive" (Jacobi plus an
+    /// exact global coarse solve; the same bits on any number of ranks) | "jacobi" | "ssor" |
+    /// "two_level" (`pressure::precond`) | "boomeramg" (hypre's algebraic multigrid,
+    /// `pressure::boomeramg`; in builds with hypre).
     #[serde(default)]
     pub preconditioner: Preconditioner,
     /// BoomerAMG's settings (`preconditioner = "boomeramg"` only).
@@ -179,7 +183,41 @@ impl Default for PressureCfg {
     }
 }
 
+/// The particles from which `pressure.preconditioner = "auto"` takes BoomerAMG: the
+/// crossover of its CG time with `two_level_additive`'s (docs/performance.md,
+/// "Preconditioners and size": 0.96-1.04x at 1e5 particles, 0.75-0.97x at 5e5).
+pub const AUTO_BOOMERAMG_PARTICLES: f64 = 3e5;
+
 impl PressureCfg {
+    /// Makes `auto` a preconditioner for a case of `particles` particles (all ranks
+    /// together); returns why, for the report. Other choices stay as they are (None).
+    pub fn resolve_preconditioner(&mut self, particles: f64) -> Option<String> {
+        if self.preconditioner != Preconditioner::Auto {
+            return None;
+        }
+        let (pc, why) = if particles < AUTO_BOOMERAMG_PARTICLES {
+            (
+                Preconditioner::TwoLevelAdditive,
+                format!("below {AUTO_BOOMERAMG_PARTICLES:.0e} particles"),
+            )
+        } else if cfg!(hypre) {
+            (
+                Preconditioner::Boomeramg,
+                format!("{AUTO_BOOMERAMG_PARTICLES:.0e} particles or more"),
+            )
+        } else {
+            (
+                Preconditioner::TwoLevelAdditive,
+                format!(
+                    "{AUTO_BOOMERAMG_PARTICLES:.0e} particles or more, but this build has no \
+                     BoomerAMG (no hypre at build time: run scripts/setup and rebuild)"
+                ),
+            )
+        };
+        self.preconditioner = pc;
+        Some(format!("auto, {particles:.3e} particles: {why}"))
+    }
+
     /// The number-density weight gamma at time step dt (`gamma_dt`).
     pub fn gamma_at(&self, dt: f64) -> f64 {
         match self.gamma_dt {
@@ -255,5 +293,34 @@ impl PressureCfg {
             ));
         }
         self.amg.validate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `auto` takes two_level_additive below the crossover and BoomerAMG from it on (where
+    /// the build has hypre); an explicit choice is never changed.
+    #[test]
+    fn auto_picks_the_preconditioner_by_the_particle_count() {
+        let mut small = PressureCfg::default();
+        let why = small.resolve_preconditioner(AUTO_BOOMERAMG_PARTICLES - 1.0);
+        assert_eq!(small.preconditioner, Preconditioner::TwoLevelAdditive);
+        assert!(why.is_some_and(|w| w.contains("below 3e5")));
+        let mut large = PressureCfg::default();
+        let why = large.resolve_preconditioner(2e6).unwrap_or_default();
+        if cfg!(hypre) {
+            assert_eq!(large.preconditioner, Preconditioner::Boomeramg, "{why}");
+        } else {
+            assert_eq!(large.preconditioner, Preconditioner::TwoLevelAdditive);
+            assert!(why.contains("no BoomerAMG"), "{why}");
+        }
+        let mut fixed = PressureCfg {
+            preconditioner: Preconditioner::Jacobi,
+            ..PressureCfg::default()
+        };
+        assert!(fixed.resolve_preconditioner(2e6).is_none());
+        assert_eq!(fixed.preconditioner, Preconditioner::Jacobi);
     }
 }

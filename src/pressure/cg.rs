@@ -154,6 +154,11 @@ pub fn solve<R: Reduce>(
     boxes: &Boxes,
     refresh: impl FnMut(&mut [f64]),
 ) -> CgStats {
+    // An unresolved `auto` (resolved in Simulation::new) is the small system's choice.
+    let pre = match pre {
+        Preconditioner::Auto => Preconditioner::TwoLevelAdditive,
+        p => p,
+    };
     if pre != Preconditioner::Jacobi && pre != Preconditioner::TwoLevelAdditive {
         return general::solve_general(sys, x, pre, ws, refresh);
     }

@@ -38,10 +38,12 @@ impl Preconditioner {
             // The additive form's coarse space needs the rows' boxes and the ranks
             // (`coarse::GlobalCoarse::new`); `cg::solve` builds it and fuses the loops.
             // BoomerAMG's hierarchy is `boomeramg::BoomerAmg`'s, and pressure::step gives it
-            // its own CG (`cg::solve_with`): `cg::solve` never sees it.
+            // its own CG (`cg::solve_with`): `cg::solve` never sees it, nor `auto`, which
+            // Simulation::new resolves (and `cg::solve` would take as two_level_additive).
             Preconditioner::Jacobi
             | Preconditioner::TwoLevelAdditive
-            | Preconditioner::Boomeramg => Factors::default(),
+            | Preconditioner::Boomeramg
+            | Preconditioner::Auto => Factors::default(),
             Preconditioner::Ssor => Factors {
                 blocks: (0..a.nrows().div_ceil(SSOR_BLOCK))
                     .into_par_iter()
@@ -63,7 +65,8 @@ impl Preconditioner {
         match self {
             Preconditioner::Jacobi
             | Preconditioner::TwoLevelAdditive
-            | Preconditioner::Boomeramg => {
+            | Preconditioner::Boomeramg
+            | Preconditioner::Auto => {
                 z.par_iter_mut()
                     .zip(r.par_iter())
                     .zip(a.diag.par_iter())

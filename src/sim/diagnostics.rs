@@ -22,6 +22,8 @@ pub(crate) struct Diagnostics {
     pub(crate) cg_matvec_bytes: f64,
     /// Seconds building the additive preconditioner's coarse space (within the CG phase).
     pub(crate) cg_coarse_s: f64,
+    /// How `pressure.preconditioner = "auto"` was resolved, for the report.
+    pub(crate) precond_choice: Option<String>,
     /// Preconditioner hierarchies built (BoomerAMG).
     pub(crate) cg_setups: u64,
     pub(crate) last_cg: (usize, f64),

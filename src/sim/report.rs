@@ -30,6 +30,8 @@ pub struct CaseReport {
     pub wall_suction: bool,
     /// The regions that reach beyond the domain (filled only inside it), as notes.
     pub clipped: Vec<String>,
+    /// The CG's preconditioner as run, and how `auto` chose it.
+    pub preconditioner: (Preconditioner, Option<String>),
 }
 
 /// A note for each region whose bounding box reaches beyond a face of the domain: only its
@@ -143,16 +145,21 @@ impl CaseReport {
             ),
             None => println!("PPE source: {}, gamma = {} at every step", pr.source, pr.gamma),
         }
-        let bits = match (pr.reproducible, pr.preconditioner) {
+        let (pc, choice) = &self.preconditioner;
+        let bits = match (pr.reproducible, *pc) {
             (true, Preconditioner::Jacobi | Preconditioner::TwoLevelAdditive) => {
                 "results bit-identical on any number of ranks and threads"
             }
             (true, _) => "results depend on the number of ranks, not of threads",
             (false, _) => "f64 sums: results bit-identical for a given number of ranks",
         };
+        let choice = choice
+            .as_ref()
+            .map(|c| format!(" ({c})"))
+            .unwrap_or_default();
         println!(
-            "CG: preconditioner {}, tolerance {:e}; {bits}",
-            pr.preconditioner, pr.tolerance
+            "CG: preconditioner {pc}{choice}, tolerance {:e}; {bits}",
+            pr.tolerance
         );
     }
 
@@ -414,6 +421,7 @@ impl<const D: usize> Simulation<D> {
                 .collect(),
             particle_volume: self.state.volume,
             laplacian: (self.pressure.params.laplacian, self.pressure.params.c_lap),
+            preconditioner: (self.pressure.precond, self.diag.precond_choice.clone()),
             tension: self
                 .models
                 .forces

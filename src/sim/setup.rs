@@ -46,6 +46,11 @@ impl<const D: usize> Simulation<D> {
     pub fn new(case: Case, comm: &Comm) -> Result<Simulation<D>, SimError> {
         rest_step_above_dt_min(&case)?;
         let scene = Scene::<D>::build(&case)?;
+        // `auto` by the whole scene's count (every rank builds it).
+        let mut case = case;
+        let precond_choice = case
+            .pressure
+            .resolve_preconditioner(scene.particles.len() as f64);
         let lattice = scene.lattice;
         let dp = case.particles.spacing;
         let re = case.support_radius();
@@ -107,7 +112,10 @@ impl<const D: usize> Simulation<D> {
             state,
             models,
             pressure,
-            diag: Diagnostics::default(),
+            diag: Diagnostics {
+                precond_choice,
+                ..Diagnostics::default()
+            },
             case,
         };
         sim.first_layout(comm)?;
