@@ -2,9 +2,10 @@
 //! (`pressure.preconditioner = "boomeramg"`, settings in `[pressure.amg]`): the seam to
 //! hypre, and the only module that calls it (all of its `unsafe` is here).
 //!
-//! Each solve hands this step's matrix to hypre through its IJ interface (rank r owns the
-//! contiguous global rows after those of ranks 0..r; a ghost column is numbered by its
-//! owner, through the same halo refresh the CG uses), and runs mpsflow's own CG
+//! Each solve hands this step's matrix (filtered, `Filter`) to hypre as a ParCSR matrix
+//! (rank r owns the contiguous global rows after those of ranks 0..r, numbered by particle
+//! id; a ghost column is numbered by its owner, through the same halo refresh the CG
+//! uses), and runs mpsflow's own CG
 //! (`cg::solve_with`, with its stopping rule and dot products) with one BoomerAMG V-cycle
 //! as z = M^-1 r. The hierarchy is built on the first matrix of a layout (the rows' particle
 //! ids on every rank) and kept for the next steps' matrices, whose fine level replaces its
@@ -52,24 +53,19 @@ fn init() -> Result<(), SimError> {
     check("HYPRE_Init", code)
 }
 
-/// An IJ matrix in ParCSR storage, destroyed on drop.
-struct IjMatrix(h::HYPRE_IJMatrix);
+/// A ParCSR matrix that mpsflow fills itself (`assemble`), destroyed on drop.
+struct ParCsr(*mut h::hypre_ParCSRMatrix);
 
-impl Drop for IjMatrix {
+impl Drop for ParCsr {
     fn drop(&mut self) {
-        // SAFETY: created by HYPRE_IJMatrixCreate and destroyed only here.
-        unsafe { h::HYPRE_IJMatrixDestroy(self.0) };
+        // SAFETY: created by hypre_ParCSRMatrixCreate and destroyed only here.
+        unsafe { h::hypre_ParCSRMatrixDestroy(self.0) };
     }
 }
 
-impl IjMatrix {
+impl ParCsr {
     fn par(&self) -> Result<h::HYPRE_ParCSRMatrix, SimError> {
-        let mut obj: *mut c_void = ptr::null_mut();
-        // SAFETY: an assembled ParCSR IJ matrix; obj receives its ParCSR object.
-        check("HYPRE_IJMatrixGetObject", unsafe {
-            h::HYPRE_IJMatrixGetObject(self.0, &mut obj)
-        })?;
-        Ok(obj as h::HYPRE_ParCSRMatrix)
+        Ok(self.0)
     }
 }
 
@@ -160,7 +156,7 @@ struct Layout {
 struct Hierarchy {
     solver: Solver,
     /// The matrix of the setup, kept while the hierarchy refers to it.
-    _setup_matrix: IjMatrix,
+    _setup_matrix: ParCsr,
     b: IjVector,
     x: IjVector,
     layout: Layout,
@@ -239,7 +235,15 @@ impl BoomerAmg {
         let cols = global_columns(&self.rows, x.len(), &mut refresh);
         let filter =
             (self.cfg.filter > 0.0).then(|| Filter::new(a, x.len(), self.cfg.filter, &mut refresh));
-        let matrix = assemble(inp.raw, a, lo, hi, &self.rows, &cols, filter.as_ref())?;
+        let n_global: i64 = counts.iter().sum();
+        let matrix = assemble(
+            inp.raw,
+            a,
+            (lo, hi, n_global),
+            &self.rows,
+            &cols,
+            filter.as_ref(),
+        )?;
         let same = self
             .hier
             .as_ref()
@@ -317,7 +321,7 @@ impl BoomerAmg {
     fn setup(
         &mut self,
         inp: &AmgInputs<'_>,
-        matrix: IjMatrix,
+        matrix: ParCsr,
         lo: i64,
         hi: i64,
         sorted_ids: Vec<u64>,
@@ -448,9 +452,8 @@ fn global_columns(rows: &[i64], n_ext: usize, refresh: &mut impl FnMut(&mut [f64
 /// moving an entry onto the diagonal keeps the row sums: it stays positive (semi)definite,
 /// as the PPE is, and no row is left without a neighbour.
 struct Filter {
-    diag: Vec<f64>,
-    max: Vec<f64>,
-    theta: f64,
+    /// Per column (owned rows, then ghosts): theta a_jj and the row's largest magnitude.
+    dm: Vec<[f64; 2]>,
 }
 
 impl Filter {
@@ -471,7 +474,13 @@ impl Filter {
                 .fold(0.0f64, |m, v| m.max(v.abs()));
         });
         refresh(&mut max);
-        Filter { diag, max, theta }
+        // theta a_ii and the row maximum side by side: one cache line for both.
+        let dm = diag
+            .iter()
+            .zip(&max)
+            .map(|(&d, &m)| [theta * d, m])
+            .collect();
+        Filter { dm }
     }
 
     /// The diagonal of a filtered row: the sum of its kept entries' magnitudes and of what the
@@ -489,91 +498,195 @@ impl Filter {
     /// Whether entry (i, c) of value v is moved onto the diagonal.
     #[inline]
     fn drops(&self, i: usize, c: usize, v: f64) -> bool {
-        let v = v.abs();
-        v < self.theta * self.diag[i].min(self.diag[c]) && v < self.max[i] && v < self.max[c]
+        let (v, [di, mi], [dc, mc]) = (v.abs(), self.dm[i], self.dm[c]);
+        v < di.min(dc) && v < mi && v < mc
     }
 }
 
-/// This step's matrix as a hypre IJ matrix over the global rows lo..=hi (row i of `a` is
-/// global row `rows[i]`): each row's diagonal, then its off-diagonal entries with their
-/// global columns; with `filter`, less its weak entries (`Filter`).
+/// This step's matrix as a hypre ParCSR matrix over the global rows lo..=hi of n_global
+/// (row i of `a` is global row `rows[i]`), filled directly (the IJ interface searches every
+/// row for each entry it sets: 0.23 s a step for the seed case's 423k rows, against the
+/// CG's 1.1 s): each row's diagonal first, then its kept off-diagonal entries, those of
+/// this rank's columns in `diag` and the others in `offd` over the sorted global columns of
+/// `col_map_offd`; with `filter`, less its weak entries (`Filter`). Collective (the
+/// matrix-vector communication package).
 fn assemble(
     comm: h::MPI_Comm,
     a: &super::CsrMatrix,
-    lo: i64,
-    hi: i64,
+    (lo, hi, n_global): (i64, i64, i64),
     rows: &[i64],
     cols_global: &[i64],
     filter: Option<&Filter>,
-) -> Result<IjMatrix, SimError> {
+) -> Result<ParCsr, SimError> {
     let n = a.nrows();
-    let nnz = a.vals.len() + n;
-    let mut ncols = Vec::with_capacity(n);
-    // Indexed by the global row less lo, as hypre reads them.
-    let mut diag_sizes = vec![0; n];
-    let mut offd_sizes = vec![0; n];
-    let mut cols = Vec::with_capacity(nnz);
-    let mut vals = Vec::with_capacity(nnz);
-    for (i, &row) in rows.iter().enumerate() {
+    // The rows in hypre's order: local row k is row inv[k] of `a`.
+    let mut inv = vec![0usize; n];
+    for (i, &r) in rows.iter().enumerate() {
+        inv[(r - lo) as usize] = i;
+    }
+    // Chunks of hypre's rows in parallel, each its rows' entries; then joined in order.
+    let parts: Vec<Rows> = inv
+        .par_chunks(ROWS_CHUNK)
+        .map(|ks| {
+            let mut p = Rows::with_capacity(ks.len(), ks.len() * 24);
+            for &i in ks {
+                p.row(a, i, rows[i] - lo, (lo, hi), cols_global, filter);
+            }
+            p
+        })
+        .collect();
+    let (mut di, mut dj, mut dv) = (Vec::with_capacity(n + 1), Vec::new(), Vec::new());
+    let (mut oi, mut og, mut ov) = (Vec::with_capacity(n + 1), Vec::new(), Vec::new());
+    let nd: usize = parts.iter().map(|p| p.dv.len()).sum();
+    let no: usize = parts.iter().map(|p| p.ov.len()).sum();
+    dj.reserve(nd);
+    dv.reserve(nd);
+    og.reserve(no);
+    ov.reserve(no);
+    di.push(0 as h::HYPRE_Int);
+    oi.push(0 as h::HYPRE_Int);
+    for p in &parts {
+        let (d0, o0) = (dj.len() as h::HYPRE_Int, og.len() as h::HYPRE_Int);
+        di.extend(p.di.iter().map(|&c| d0 + c));
+        oi.extend(p.oi.iter().map(|&c| o0 + c));
+        dj.extend_from_slice(&p.dj);
+        dv.extend_from_slice(&p.dv);
+        og.extend_from_slice(&p.og);
+        ov.extend_from_slice(&p.ov);
+    }
+    drop(parts);
+    let mut col_map = og.clone();
+    col_map.par_sort_unstable();
+    col_map.dedup();
+    let oj: Vec<h::HYPRE_Int> = og
+        .par_iter()
+        .map(|g| col_map.binary_search(g).unwrap_or(0) as h::HYPRE_Int)
+        .collect();
+    let (mut row_starts, mut col_starts) = ([lo, hi + 1], [lo, hi + 1]);
+    // SAFETY: hypre_ParCSRMatrixCreate copies the two starts; Initialize allocates diag
+    // (n + 1 row pointers, dv.len() entries), offd (n + 1, ov.len()) and col_map_offd
+    // (col_map.len()), which the copies fill exactly; the communication package is made
+    // on every rank (collective).
+    unsafe {
+        let m = h::hypre_ParCSRMatrixCreate(
+            comm,
+            n_global,
+            n_global,
+            row_starts.as_mut_ptr(),
+            col_starts.as_mut_ptr(),
+            col_map.len() as h::HYPRE_Int,
+            dv.len() as h::HYPRE_Int,
+            ov.len() as h::HYPRE_Int,
+        );
+        if m.is_null() {
+            return Err(SimError::Hypre {
+                call: "hypre_ParCSRMatrixCreate",
+                code: -1,
+            });
+        }
+        let m = ParCsr(m);
+        check(
+            "hypre_ParCSRMatrixInitialize",
+            h::hypre_ParCSRMatrixInitialize(m.0),
+        )?;
+        let (diag, offd) = ((*m.0).diag, (*m.0).offd);
+        copy(&di, (*diag).i);
+        copy(&dj, (*diag).j);
+        copy(&dv, (*diag).data);
+        copy(&oi, (*offd).i);
+        copy(&oj, (*offd).j);
+        copy(&ov, (*offd).data);
+        copy(&col_map, (*m.0).col_map_offd);
+        check(
+            "hypre_ParCSRMatrixSetNumNonzeros",
+            h::hypre_ParCSRMatrixSetNumNonzeros(m.0),
+        )?;
+        check(
+            "hypre_MatvecCommPkgCreate",
+            h::hypre_MatvecCommPkgCreate(m.0),
+        )?;
+        Ok(m)
+    }
+}
+
+/// Rows per parallel chunk of `assemble`.
+const ROWS_CHUNK: usize = 4096;
+
+/// The entries of a chunk of hypre's rows: row ends (after the first row) into the
+/// chunk's own entries, this rank's columns (`diag`, local) and the others (`offd`,
+/// global).
+struct Rows {
+    di: Vec<h::HYPRE_Int>,
+    dj: Vec<h::HYPRE_Int>,
+    dv: Vec<f64>,
+    oi: Vec<h::HYPRE_Int>,
+    og: Vec<i64>,
+    ov: Vec<f64>,
+}
+
+impl Rows {
+    fn with_capacity(rows: usize, entries: usize) -> Rows {
+        Rows {
+            di: Vec::with_capacity(rows),
+            dj: Vec::with_capacity(entries),
+            dv: Vec::with_capacity(entries),
+            oi: Vec::with_capacity(rows),
+            og: Vec::new(),
+            ov: Vec::new(),
+        }
+    }
+
+    /// Row i of `a` as hypre's local row `local`: its diagonal first, then its kept
+    /// entries (with `filter`, the diagonal is the filtered row's, `Filter::diagonal`).
+    #[inline]
+    fn row(
+        &mut self,
+        a: &super::CsrMatrix,
+        i: usize,
+        local: i64,
+        (lo, hi): (i64, i64),
+        cols_global: &[i64],
+        filter: Option<&Filter>,
+    ) {
         let (s, e) = (a.row_ptr[i], a.row_ptr[i + 1]);
-        let at = vals.len();
-        cols.push(row);
-        vals.push(a.diag[i]);
-        let (mut local, mut all) = (1, 1);
-        let (mut kept, mut total) = (0.0f64, 0.0f64);
+        let at = self.dv.len();
+        self.dj.push(local as h::HYPRE_Int);
+        self.dv.push(a.diag[i]);
+        let (mut kept, mut total, mut dropped) = (0.0f64, 0.0f64, false);
         for k in s..e {
             let c = a.cols[k] as usize;
             let v = a.vals[k];
             total += v.abs();
             if filter.is_some_and(|f| f.drops(i, c, v)) {
+                dropped = true;
                 continue;
             }
             kept += v.abs();
-            local += usize::from(c < n);
-            all += 1;
-            cols.push(cols_global[c]);
-            vals.push(v);
+            let g = cols_global[c];
+            if (lo..=hi).contains(&g) {
+                self.dj.push((g - lo) as h::HYPRE_Int);
+                self.dv.push(v);
+            } else {
+                self.og.push(g);
+                self.ov.push(v);
+            }
         }
-        if filter.is_some() && all <= e - s {
-            vals[at] = Filter::diagonal(a.diag[i], kept, total);
+        if dropped {
+            self.dv[at] = Filter::diagonal(a.diag[i], kept, total);
         }
-        ncols.push(all as h::HYPRE_Int);
-        let k = (row - lo) as usize;
-        diag_sizes[k] = local as h::HYPRE_Int;
-        offd_sizes[k] = (all - local) as h::HYPRE_Int;
+        self.di.push(self.dj.len() as h::HYPRE_Int);
+        self.oi.push(self.og.len() as h::HYPRE_Int);
     }
-    let mut m: h::HYPRE_IJMatrix = ptr::null_mut();
-    // SAFETY: a valid communicator and square range; the arrays have n rows and nnz
-    // entries, as the calls are told.
-    unsafe {
-        check(
-            "HYPRE_IJMatrixCreate",
-            h::HYPRE_IJMatrixCreate(comm, lo, hi, lo, hi, &mut m),
-        )?;
-        let m = IjMatrix(m);
-        check(
-            "HYPRE_IJMatrixSetObjectType",
-            h::HYPRE_IJMatrixSetObjectType(m.0, h::HYPRE_PARCSR as h::HYPRE_Int),
-        )?;
-        check(
-            "HYPRE_IJMatrixSetDiagOffdSizes",
-            h::HYPRE_IJMatrixSetDiagOffdSizes(m.0, diag_sizes.as_ptr(), offd_sizes.as_ptr()),
-        )?;
-        check("HYPRE_IJMatrixInitialize", h::HYPRE_IJMatrixInitialize(m.0))?;
-        if n > 0 {
-            check(
-                "HYPRE_IJMatrixSetValues",
-                h::HYPRE_IJMatrixSetValues(
-                    m.0,
-                    n as h::HYPRE_Int,
-                    ncols.as_mut_ptr(),
-                    rows.as_ptr(),
-                    cols.as_ptr(),
-                    vals.as_ptr(),
-                ),
-            )?;
-        }
-        check("HYPRE_IJMatrixAssemble", h::HYPRE_IJMatrixAssemble(m.0))?;
-        Ok(m)
+}
+
+/// Copies `src` into hypre's array `dst` (allocated for at least `src.len()` items; null
+/// only where that is 0).
+///
+/// # Safety
+/// `dst` must be valid for `src.len()` writes.
+unsafe fn copy<T: Copy>(src: &[T], dst: *mut T) {
+    if !src.is_empty() {
+        // SAFETY: the caller's guarantee; the two do not overlap (hypre's own memory).
+        unsafe { ptr::copy_nonoverlapping(src.as_ptr(), dst, src.len()) };
     }
 }

@@ -10,6 +10,9 @@
 #![allow(clippy::all)]
 
 pub use mpi_sys::MPI_Comm;
+// The other MPI types hypre's internal headers name (a glob: local names take precedence).
+#[allow(unused_imports)]
+use mpi_sys::*;
 
 include!(concat!(env!("OUT_DIR"), "/bindings.rs"));
 
