@@ -41,7 +41,8 @@ fn check(call: &'static str, code: h::HYPRE_Int) -> Result<(), SimError> {
     Err(SimError::Hypre { call, code })
 }
 
-/// Initialises hypre once per process (after MPI).
+/// Initialises hypre once per process (after MPI). HYPRE_Finalize is not called: on a CPU
+/// build it frees only hypre's own pools, which the process's exit does too.
 fn init() -> Result<(), SimError> {
     static INIT: std::sync::OnceLock<h::HYPRE_Int> = std::sync::OnceLock::new();
     // SAFETY: HYPRE_Init needs MPI initialised, which the caller's communicator shows.
@@ -64,8 +65,8 @@ impl Drop for ParCsr {
 }
 
 impl ParCsr {
-    fn par(&self) -> Result<h::HYPRE_ParCSRMatrix, SimError> {
-        Ok(self.0)
+    fn par(&self) -> h::HYPRE_ParCSRMatrix {
+        self.0
     }
 }
 
@@ -266,8 +267,8 @@ impl BoomerAmg {
             });
         };
         let par_a = match &current {
-            Some(m) => m.par()?,
-            None => hier._setup_matrix.par()?,
+            Some(m) => m.par(),
+            None => hier._setup_matrix.par(),
         };
         let setup_seconds = t0.elapsed().as_secs_f64();
         let (bp, xp) = (hier.b.par()?, hier.x.par()?);
@@ -335,7 +336,7 @@ impl BoomerAmg {
         })?;
         let solver = Solver(s);
         self.configure(&solver, inp.singular)?;
-        let par_a = matrix.par()?;
+        let par_a = matrix.par();
         // SAFETY: a configured solver, an assembled matrix and vectors of its partition.
         check("HYPRE_BoomerAMGSetup", unsafe {
             h::HYPRE_BoomerAMGSetup(solver.0, par_a, b.par()?, x.par()?)
