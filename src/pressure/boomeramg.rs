@@ -146,12 +146,6 @@ impl Drop for Solver {
     }
 }
 
-/// What the hierarchy was built for: the global row range and the rows' particle ids.
-struct Layout {
-    lo: i64,
-    ids: Vec<u64>,
-}
-
 /// The hierarchy and its vectors; the field order is the drop order (the solver before the
 /// matrix it was built on).
 struct Hierarchy {
@@ -160,7 +154,9 @@ struct Hierarchy {
     _setup_matrix: ParCsr,
     b: IjVector,
     x: IjVector,
-    layout: Layout,
+    /// The rows' particle ids, sorted, it was built for (with every other rank's: a change
+    /// on any rank rebuilds it on all).
+    ids: Vec<u64>,
     /// CG iterations of the first solve after the setup (0: none yet).
     iterations: usize,
 }
@@ -245,10 +241,7 @@ impl BoomerAmg {
             &cols,
             filter.as_ref(),
         )?;
-        let same = self
-            .hier
-            .as_ref()
-            .is_some_and(|hr| hr.layout.lo == lo && hr.layout.ids == sorted);
+        let same = self.hier.as_ref().is_some_and(|hr| hr.ids == sorted);
         // Rebuild on every rank where any rank must.
         let rebuild = sys.comm.max(if same && !self.stale { 0.0 } else { 1.0 }) > 0.0;
         let setups_before = self.setups;
@@ -347,10 +340,7 @@ impl BoomerAmg {
             _setup_matrix: matrix,
             b,
             x,
-            layout: Layout {
-                lo,
-                ids: sorted_ids,
-            },
+            ids: sorted_ids,
             iterations: 0,
         });
         Ok(())

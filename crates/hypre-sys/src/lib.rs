@@ -16,9 +16,6 @@ use mpi_sys::*;
 
 include!(concat!(env!("OUT_DIR"), "/bindings.rs"));
 
-/// Whether this hypre was built with OpenMP (its threads are then set by `set_threads`).
-pub const OPENMP: bool = cfg!(hypre_openmp);
-
 #[cfg(hypre_openmp)]
 unsafe extern "C" {
     fn omp_set_num_threads(n: ::std::os::raw::c_int);
