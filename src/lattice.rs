@@ -48,6 +48,13 @@ impl Lattice {
         out
     }
 
+    /// The last coordinate of every site whose last lattice index is `layer` (the same
+    /// arithmetic as the sites themselves, so equal to it bit for bit).
+    pub fn layer_height<const D: usize>(self, dp: f64, origin: &[f64], layer: i64) -> f64 {
+        let k = D - 1;
+        origin[k] + ((layer as f64 + 0.5) * self.steps()[k]) * dp
+    }
+
     /// The range of the last axis's lattice index that `for_each_site_in_layer` covers for
     /// the box [lo, hi] (a margin of two layers each way).
     pub fn layers_of_box<const D: usize>(

@@ -141,6 +141,9 @@ fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
         println!("{sizing}");
     }
     sizing.refuse()?;
+    if args.command == "check" && !check_builds(&case, &sizing, bytes)? {
+        return Ok(());
+    }
     let mut sim = Simulation::<D>::new(case.clone(), comm)?;
     let report = sim.report(comm);
     if let (Some(path), "run") = (&args.restart, args.command.as_str()) {
@@ -194,6 +197,35 @@ fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
 
 /// Rank 0 of the launcher (or no launcher), known before MPI starts: the other ranks stay
 /// quiet where MPI is not running (argument errors, `check`).
+/// Whether `check` builds the case to report it: it does so in this one process, so only
+/// the launcher's rank 0 does, and only where the whole scene fits one process (`run`
+/// builds each rank's slab alone). Prints why not, where it does not.
+fn check_builds(
+    case: &Case,
+    sizing: &mpsflow::sizing::Sizing,
+    bytes: impl Fn(f64) -> f64,
+) -> Result<bool> {
+    if !launcher_root() {
+        return Ok(false);
+    }
+    if sizing.ranks == 1 {
+        return Ok(true);
+    }
+    let mut one = mpsflow::sizing::Sizing::of(case, 1, &bytes)?;
+    if let Some((counts, names)) = &sizing.counts {
+        one = one.with_counts(counts.clone(), names.clone(), &bytes);
+    }
+    if let Err(e) = one.refuse() {
+        println!(
+            "not built by `check` (it builds the whole scene in one process, and `run` each \
+             rank's slab alone): in one process, {e}"
+        );
+        println!("case is valid");
+        return Ok(false);
+    }
+    Ok(true)
+}
+
 fn launcher_root() -> bool {
     let rank = std::env::var("OMPI_COMM_WORLD_RANK")
         .or_else(|_| std::env::var("PMI_RANK"))

@@ -1,8 +1,8 @@
 //! The size of a case before anything is built: its particles per fluid, wall and dummy,
 //! counted site by site without storing any (`scene::count`), or above COUNT_PER_THREAD
 //! particles per thread an upper estimate from volumes (the regions' boxes within the
-//! domain, the wall and dummy layers); the memory one rank needs to build the scene (today
-//! every rank builds the whole scene, then keeps its slab) and to run; and the memory a rank
+//! domain, the wall and dummy layers); the memory one rank needs to build its slab of the
+//! scene (`scene::local`: each rank makes only its own) and to run; and the memory a rank
 //! may use. `check` prints it; `check` and `run` refuse a case that does not fit, before the
 //! scene is made.
 
@@ -15,9 +15,9 @@ use crate::scene::SceneCounts;
 /// building (`scene::count`: about 2 s per thread at this size here).
 pub const COUNT_PER_THREAD: f64 = 1e7;
 
-/// Bytes per generated site while a rank builds the whole scene: the site list, the sites
-/// sorted by kind (position and fluid), the particle arrays and the dummies' partners.
-const STARTUP_BYTES_PER_SITE: usize = 3 * 8 + 3 * 8 + 4 + Particles::<3>::BYTES_PER_PARTICLE + 4;
+/// Bytes per site of its slab while a rank builds it: the sites of its layers with their
+/// class (position and fluid), then the particle arrays.
+const STARTUP_BYTES_PER_SITE: usize = 3 * 8 + 8 + Particles::<3>::BYTES_PER_PARTICLE;
 
 /// What a case needs, from its geometry alone.
 #[derive(Debug, Clone)]
@@ -84,7 +84,7 @@ impl Sizing {
             neighbours,
             counts: None,
             ranks,
-            startup_bytes: particles * STARTUP_BYTES_PER_SITE as f64,
+            startup_bytes: particles / ranks as f64 * STARTUP_BYTES_PER_SITE as f64,
             run_bytes: particles / ranks as f64 * bytes_per_particle(neighbours),
             limit: memory_limit(case, ranks),
         })
@@ -122,15 +122,19 @@ impl Sizing {
     /// An error where the case cannot run: more particles on one rank than its u32 indices
     /// hold, or more memory than a rank may use.
     pub fn refuse(&self) -> Result<(), SimError> {
-        if self.particles >= u32::MAX as f64 {
+        // A rank's particles, owned and ghosts, are indexed by u32: its share must fit them.
+        let share = self.particles / self.ranks as f64;
+        if share >= u32::MAX as f64 {
+            let ranks = (self.particles / (u32::MAX - 1) as f64).ceil();
             return Err(SimError::TooBig {
                 msg: format!(
-                    "{}, and every rank builds the whole scene at start-up with u32 indices ({} \
-                     at most)",
+                    "{} on {} rank(s) give each rank {share:.3e}, past the {} its u32 \
+                     indices hold",
                     self.particles_text(),
+                    self.ranks,
                     u32::MAX - 1
                 ),
-                hint: "Coarsen particles.spacing".into(),
+                hint: format!("Run on at least {ranks:.0} ranks, or coarsen particles.spacing"),
             });
         }
         // Snapshots and checkpoints go to their writers by one all-to-all whose counts are
@@ -157,15 +161,8 @@ impl Sizing {
         if self.need() <= *limit {
             return Ok(());
         }
-        let startup = self.startup_bytes >= self.run_bytes;
-        let hint = if startup || self.startup_bytes > *limit {
-            "Coarsen particles.spacing: every rank builds the whole scene at start-up, so more \
-             ranks do not help"
-                .to_string()
-        } else {
-            let ranks = (self.ranks as f64 * self.run_bytes / limit).ceil();
-            format!("Run on at least {ranks:.0} ranks, or coarsen particles.spacing")
-        };
+        let ranks = (self.ranks as f64 * self.need() / limit).ceil();
+        let hint = format!("Run on at least {ranks:.0} ranks, or coarsen particles.spacing");
         let gib = |b: f64| b / (1u64 << 30) as f64;
         Err(SimError::TooBig {
             msg: format!(

@@ -319,8 +319,34 @@ fn a_case_too_big_for_memory_is_refused_before_building() {
         text.contains("Error: the case is too big: up to 4.927e8 particles need about"),
         "{text}"
     );
+    // Each rank builds its own slab alone: more ranks help at start-up too.
     assert!(
-        text.contains("Coarsen particles.spacing: every rank builds"),
+        text.contains(
+            "50.02 GiB to build the scene, 208.32 GiB to run), above the 16.00 GiB \
+             a rank may use (parallel.memory_per_rank). Run on at least 14 ranks"
+        ),
+        "{text}"
+    );
+    // On 16 ranks (as `check` under mpirun sees it) it fits; `check` then does not build
+    // the whole scene in its one process, says so, and passes.
+    let o = Command::new(bin())
+        .args(["check", case, "--set", "particles.spacing=1e-5"])
+        .args(["--set", "parallel.memory_per_rank=16"])
+        .env("OMPI_COMM_WORLD_SIZE", "16")
+        .output()
+        .expect("cannot start mpsflow");
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        text.contains("per rank on 16 rank(s) 3.126 GiB to build the scene"),
+        "{text}"
+    );
+    assert!(
+        text.contains("not built by `check`") && text.ends_with("case is valid\n"),
         "{text}"
     );
     // Past the u32 indices of one rank whatever the memory, and `run` too.
@@ -335,7 +361,10 @@ fn a_case_too_big_for_memory_is_refused_before_building() {
     ]);
     assert!(!ok, "{text}");
     assert!(
-        text.contains("Error: the case is too big: up to 4.923e10 particles, and every rank"),
+        text.contains(
+            "Error: the case is too big: up to 4.923e10 particles on 1 rank(s) give each rank \
+             4.923e10, past the 4294967294 its u32 indices hold. Run on at least 12 ranks"
+        ),
         "{text}"
     );
     assert!(!out.exists(), "run wrote {}", out.display());

@@ -27,6 +27,10 @@ pub(crate) struct Diagnostics {
     /// Preconditioner hierarchies built (BoomerAMG).
     pub(crate) cg_setups: u64,
     pub(crate) last_cg: (usize, f64),
+    /// `Simulation::new`'s wall seconds, and this process's peak resident memory at its end
+    /// [bytes] (0 where the system does not say).
+    pub(crate) startup_seconds: f64,
+    pub(crate) startup_peak_bytes: f64,
     /// The phases each step ran, in order, when traced (tests).
     pub(crate) trace: Option<Vec<StepPhase>>,
 }
@@ -42,4 +46,18 @@ impl Diagnostics {
         self.cg_setups += u64::from(st.setups);
         self.last_cg = (st.iterations, st.residual);
     }
+}
+
+/// This process's peak resident memory so far [bytes]: VmHWM of /proc/self/status (Linux);
+/// None elsewhere.
+pub(crate) fn peak_resident_bytes() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kib: f64 = text
+        .lines()
+        .find(|l| l.starts_with("VmHWM:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()?;
+    Some(kib * 1024.0)
 }

@@ -11,53 +11,42 @@ use crate::config::{
     WallPairDensity, WallSurface,
 };
 use crate::csf::{surface_energies, Csf};
-use crate::decomp::{Slabs, DUMMY_LOAD};
 use crate::error::SimError;
 use crate::forces::{CsfForce, Forces, PotentialForce, Tension, ViscousForce};
 use crate::halo::{Halo, Periodic};
 use crate::lattice::{Lattice, LatticeConstants};
 use crate::multiphase::Phases;
 use crate::neighbor::NeighborList;
-use crate::particles::{Kind, Particles};
+use crate::particles::Particles;
 use crate::pressure::cg::CgWork;
 use crate::pressure::gradient::PressureGradient;
 use crate::pressure::ppe::{PerPhase, PpeSystem};
 use crate::pressure::PpeParams;
 use crate::pressure::{self};
-use crate::scene::Scene;
+use crate::scene::local::LocalScene;
 use crate::shifting::Shifting;
 use crate::surface_tension::{PotentialTension, TensionInputs};
 use crate::viscosity::ViscosityModel;
 use crate::walls::WallFriction;
 use crate::Vector;
 
-/// Load weight of one particle for the slab balance.
-fn load_of(k: Kind) -> f64 {
-    if k == Kind::Dummy {
-        DUMMY_LOAD
-    } else {
-        1.0
-    }
-}
-
 impl<const D: usize> Simulation<D> {
     /// Builds the case's particles and distributes them over the ranks of `comm` in
     /// balanced z-slabs. Collective.
     pub fn new(case: Case, comm: &Comm) -> Result<Simulation<D>, SimError> {
+        let t0 = std::time::Instant::now();
         rest_step_above_dt_min(&case)?;
-        let scene = Scene::<D>::build(&case)?;
-        // `auto` by the whole scene's count (every rank builds it).
+        let scene = crate::scene::local::build::<D>(&case, comm)?;
+        // `auto` by the whole scene's count.
         let mut case = case;
-        let precond_choice = case
-            .pressure
-            .resolve_preconditioner(scene.particles.len() as f64);
+        let precond_choice = case.pressure.resolve_preconditioner(scene.total as f64);
         let lattice = scene.lattice;
         let dp = case.particles.spacing;
         let re = case.support_radius();
         let consts = LatticeConstants::compute::<D>(lattice, dp, re);
         let volume = lattice.volume_factor() * dp.powi(D as i32);
         let phases = Phases::from_case(&case);
-        let (particles, domain) = distribute(&case, scene, comm)?;
+        let (particles, domain) = distribute(&case, scene)?;
         let n = particles.len();
         let judge = match case.pressure.free_surface {
             FreeSurface::On => true,
@@ -119,6 +108,8 @@ impl<const D: usize> Simulation<D> {
             case,
         };
         sim.first_layout(comm)?;
+        sim.diag.startup_seconds = t0.elapsed().as_secs_f64();
+        sim.diag.startup_peak_bytes = super::diagnostics::peak_resident_bytes().unwrap_or(0.0);
         Ok(sim)
     }
 
@@ -140,40 +131,18 @@ impl<const D: usize> Simulation<D> {
     }
 }
 
-/// The scene's particles distributed over the ranks in balanced z-slabs: every rank builds
-/// the same scene, contributes every size-th particle to the histogram the cuts come from,
-/// then keeps its own slab. Returns them and the domain (no ghosts yet). Collective.
+/// This rank's particles of the scene (`scene::local::build` cut the slabs and made only
+/// its own) and the domain (no ghosts yet): the halo depth of walls is deep enough for every
+/// dummy to see its partner, and no slab is thinner than it.
 fn distribute<const D: usize>(
     case: &Case,
-    scene: Scene<D>,
-    comm: &Comm,
+    scene: LocalScene<D>,
 ) -> Result<(Particles<D>, Domain<D>), SimError> {
     let re = case.support_radius();
-    let mut particles = scene.particles;
-    // Partners by global id (ids are the scene's indices); the vertical reach of a
-    // dummy to its partner sets the halo depth of walls.
-    let mut reach: f64 = 0.0;
-    for (i, &w) in scene.partner.iter().enumerate() {
-        if w != u32::MAX {
-            let w = w as usize;
-            particles.partner[i] = particles.id[w];
-            reach = reach.max((particles.pos[i][D - 1] - particles.pos[w][D - 1]).abs());
-        }
-    }
-    let total = particles.len() as u64;
     let depth = re * (1.0 + 1e-9);
-    let depth_wall = re.max(reach) * (1.0 + 1e-9);
-    let (rank, size) = (comm.rank(), comm.size());
-    let picked: Vec<usize> = (rank..particles.len()).step_by(size).collect();
-    let zs: Vec<f64> = picked.iter().map(|&i| particles.pos[i][D - 1]).collect();
-    let kinds: Vec<Kind> = picked.iter().map(|&i| particles.kind[i]).collect();
-    let slabs = Slabs::balanced(comm, &zs, |k| load_of(kinds[k]), depth_wall)?;
-    let keep: Vec<bool> = particles
-        .pos
-        .iter()
-        .map(|x| slabs.owner(x[D - 1]) == rank)
-        .collect();
-    particles.retain_owned(&keep);
+    let depth_wall = re.max(scene.partner_reach) * (1.0 + 1e-9);
+    let (particles, slabs, total) = (scene.particles, scene.slabs, scene.total);
+    slabs.check_thickness(scene.extent.0, scene.extent.1, depth_wall)?;
     let periodic = Periodic {
         axes: case.periodic_axes(),
         lo: case.domain.lo.clone(),

@@ -54,6 +54,11 @@ pub struct Summary {
     pub collisions: u64,
     /// Particle-steps the collision model moved apart from an overlapping neighbour.
     pub overlap_pushes: u64,
+    /// Seconds to build the simulation (scene, slabs, first layout), on the slowest rank.
+    pub startup_seconds: f64,
+    /// The largest peak resident memory of a rank at the end of start-up [bytes] (0 where
+    /// the system does not say).
+    pub startup_peak_bytes: f64,
     pub per_rank: Vec<RankFigures>,
 }
 
@@ -74,6 +79,8 @@ pub struct RankFigures {
     pub coarse_seconds: f64,
     /// This rank's load (the sum of `Simulation::work`) over the mean.
     pub load_ratio: f64,
+    /// This rank's peak resident memory at the end of start-up [bytes].
+    pub startup_peak_bytes: f64,
 }
 
 impl Summary {
@@ -139,6 +146,11 @@ impl Summary {
             self.collisions, self.overlap_pushes
         );
         println!(
+            "start-up: {:.2} s, peak resident memory {:.1} MiB on the largest rank",
+            self.startup_seconds,
+            self.startup_peak_bytes / (1 << 20) as f64
+        );
+        println!(
             "output: {} snapshots, {:.1} MiB",
             self.snapshots,
             self.output_bytes as f64 / (1 << 20) as f64
@@ -146,7 +158,7 @@ impl Summary {
         if self.ranks > 1 {
             println!("per rank ({} rebalances):", self.rebalances);
             println!(
-                "  {:>4} {:>10} {:>9} {:>11} {:>12} {:>8} {:>10} {:>10} {:>9} {:>8} {:>6}",
+                "  {:>4} {:>10} {:>9} {:>11} {:>12} {:>8} {:>10} {:>10} {:>9} {:>8} {:>6} {:>9}",
                 "rank",
                 "owned",
                 "ghosts",
@@ -157,11 +169,12 @@ impl Summary {
                 "reduce s",
                 "reduce/st",
                 "coarse s",
-                "load"
+                "load",
+                "start MiB"
             );
             for r in &self.per_rank {
                 println!(
-                    "  {:>4} {:>10} {:>9} {:>11.0} {:>12.0} {:>8.3} {:>10.3} {:>10.3} {:>9.1} {:>8.3} {:>6.3}",
+                    "  {:>4} {:>10} {:>9} {:>11.0} {:>12.0} {:>8.3} {:>10.3} {:>10.3} {:>9.1} {:>8.3} {:>6.3} {:>9.1}",
                     r.rank,
                     r.owned,
                     r.ghosts,
@@ -172,7 +185,8 @@ impl Summary {
                     r.reduction_seconds,
                     r.reductions_per_step,
                     r.coarse_seconds,
-                    r.load_ratio
+                    r.load_ratio,
+                    r.startup_peak_bytes / (1 << 20) as f64
                 );
             }
         }
@@ -236,6 +250,7 @@ impl<const D: usize> Simulation<D> {
             c.reduction_seconds,
             c.reductions as f64 / steps,
             self.diag.cg_coarse_s,
+            self.diag.startup_peak_bytes,
         ];
         let gathered: Vec<Vec<f64>> = mine.iter().map(|&v| comm.all_gather_f64(v)).collect();
         let per_rank = (0..comm.size())
@@ -250,6 +265,7 @@ impl<const D: usize> Simulation<D> {
                 reduction_seconds: gathered[6][r],
                 reductions_per_step: gathered[7][r],
                 coarse_seconds: gathered[8][r],
+                startup_peak_bytes: gathered[9][r],
                 load_ratio: if mean_load > 0.0 {
                     loads[r] / mean_load
                 } else {
@@ -313,6 +329,8 @@ impl<const D: usize> Simulation<D> {
             rebalances: self.domain.rebalances,
             collisions: comm.sum_u64(self.diag.collided),
             overlap_pushes: comm.sum_u64(self.diag.pushed),
+            startup_seconds: comm.max(self.diag.startup_seconds),
+            startup_peak_bytes: comm.max(self.diag.startup_peak_bytes),
             per_rank,
         }
     }

@@ -1,23 +1,15 @@
-//! Builds the initial particles of a case: fluid sites from the regions (a later region
-//! overrides an earlier one), and wall plus dummy layers behind every walled face, all on
-//! one lattice anchored at the domain's low corner.
+//! The initial particles of a case: fluid sites from the regions (a later region overrides
+//! an earlier one), and wall plus dummy layers behind every walled face, all on one lattice
+//! anchored at the domain's low corner. `count` counts them without storing any;
+//! `local::build` makes each rank's slab of them alone (start-up in O(N/P)).
 
-use std::collections::HashMap;
+pub mod local;
 
 use crate::config::{Case, Face, Shape};
 use crate::error::{CaseError, SimError};
 use crate::lattice::Lattice;
 use crate::particles::{Kind, Particles};
 use crate::Vector;
-
-/// The generated scene.
-pub struct Scene<const D: usize> {
-    pub particles: Particles<D>,
-    /// For each particle: for a dummy, the index of its nearest wall particle (pressure
-    /// extrapolation); u32::MAX otherwise.
-    pub partner: Vec<u32>,
-    pub lattice: Lattice,
-}
 
 /// Counts of what a case generates, per fluid and per kind.
 #[derive(Debug, Clone, Default)]
@@ -44,49 +36,26 @@ impl SceneCounts {
     }
 }
 
-/// The counts of `case`'s scene, site by site without storing any (`Scene::build` sorts
-/// the same sites by the same rule): lattice layer by layer in parallel, twice (the wall
-/// layers' reach, then the sorting). Equal to `SceneCounts::of` the built scene.
+/// The counts of `case`'s scene, site by site without storing any (`local::build` sorts
+/// the same sites by the same rule), in parallel over the lattice's layers. Equal to the
+/// built scene's counts summed over the ranks.
 pub fn count<const D: usize>(case: &Case) -> Result<SceneCounts, SimError> {
     use rayon::prelude::*;
-    let lattice = case.lattice()?;
-    let dp = case.particles.spacing;
-    let mut layers = Layers::new::<D>(case, lattice)?;
-    let (ext_lo, ext_hi) = layers.extended_box();
-    let (first, last) = lattice.layers_of_box::<D>(dp, layers.lo, &ext_lo, &ext_hi);
-    let each = |layer: i64, f: &mut dyn FnMut(Vector<D>)| {
-        lattice.for_each_site_in_layer::<D>(dp, layers.lo, &ext_lo, &ext_hi, layer, f)
-    };
-    let reach = (first..=last)
-        .into_par_iter()
-        .map(|l| {
-            let mut r = layers.no_reach(D);
-            each(l, &mut |x| layers.grow_reach(&mut r, &x));
-            r
-        })
-        .reduce(
-            || layers.no_reach(D),
-            |mut a, b| {
-                for k in 0..D {
-                    a.0[k] = a.0[k].max(b.0[k]);
-                    a.1[k] = a.1[k].max(b.1[k]);
-                }
-                a
-            },
-        );
-    (layers.reach_lo, layers.reach_hi) = reach;
-    let classes = Classes::new(case, &layers)?;
+    let mut plan = Plan::<D>::new(case)?;
+    let reach = plan.reach(plan.first..=plan.last);
+    plan.set_reach(reach);
+    let classes = Classes::new(case, &plan.layers)?;
     let nf = case.fluids.len();
     let zero = || SceneCounts {
         per_fluid: vec![0; nf],
         wall: 0,
         dummy: 0,
     };
-    let counts = (first..=last)
+    let counts = (plan.first..=plan.last)
         .into_par_iter()
         .map(|l| {
             let mut c = zero();
-            each(l, &mut |x| match classes.of(&x) {
+            plan.each(l, &mut |x| match classes.of(&x) {
                 Class::Dropped => {}
                 Class::Wall => c.wall += 1,
                 Class::Dummy => c.dummy += 1,
@@ -108,45 +77,82 @@ pub fn count<const D: usize>(case: &Case) -> Result<SceneCounts, SimError> {
     Ok(counts)
 }
 
-impl<const D: usize> Scene<D> {
-    /// The scene of `case`: its lattice's sites in the domain and behind its walled faces
-    /// (`Layers`), sorted into fluid, wall and dummy sites (`Sites::sort`), made particles in
-    /// that order (`Sites::particles`), each dummy with its nearest wall particle
-    /// (`WallGrid`).
-    pub fn build(case: &Case) -> Result<Scene<D>, SimError> {
+/// The lattice sites a case's scene is made of, layer by layer (a layer: the sites of one
+/// index along the last axis, all at one height), in the domain grown behind its walled
+/// faces; with the wall layers' reach once `set_reach` has it.
+pub(crate) struct Plan<'a, const D: usize> {
+    pub(crate) lattice: Lattice,
+    pub(crate) dp: f64,
+    pub(crate) layers: Layers<'a>,
+    ext_lo: Vec<f64>,
+    ext_hi: Vec<f64>,
+    /// The layers that may hold a site: first..=last.
+    pub(crate) first: i64,
+    pub(crate) last: i64,
+}
+
+impl<'a, const D: usize> Plan<'a, D> {
+    pub(crate) fn new(case: &'a Case) -> Result<Plan<'a, D>, SimError> {
         let lattice = case.lattice()?;
         let dp = case.particles.spacing;
-        let mut layers = Layers::new::<D>(case, lattice)?;
+        let layers = Layers::new::<D>(case, lattice)?;
         let (ext_lo, ext_hi) = layers.extended_box();
-        let sites = lattice.sites_in_box::<D>(dp, layers.lo, &ext_lo, &ext_hi);
-        layers.set_reach(&sites);
-        let sites = Sites::sort(case, &layers, sites)?;
-        let total = sites.fluid.len() + sites.wall.len() + sites.dummy.len();
-        if total >= u32::MAX as usize {
-            return Err(SimError::TooManyParticles {
-                count: total,
-                limit: u32::MAX as usize - 1,
-            });
-        }
-        let (p, first_wall, first_dummy) = sites.particles();
-        let mut partner = vec![u32::MAX; p.len()];
-        // Nearest wall particle of each dummy, through a hash grid of the wall sites.
-        let grid = WallGrid::new(&sites.wall, first_wall, 2.0 * dp);
-        for (d, s) in sites.dummy.iter().enumerate() {
-            partner[first_dummy + d] = grid.nearest(&p, s);
-        }
-        Ok(Scene {
-            particles: p,
-            partner,
+        let (first, last) = lattice.layers_of_box::<D>(dp, layers.lo, &ext_lo, &ext_hi);
+        Ok(Plan {
             lattice,
+            dp,
+            layers,
+            ext_lo,
+            ext_hi,
+            first,
+            last,
         })
+    }
+
+    /// Calls `f` for each site of `layer`, first axis fastest.
+    pub(crate) fn each(&self, layer: i64, f: &mut dyn FnMut(Vector<D>)) {
+        let (lo, hi) = (&self.ext_lo, &self.ext_hi);
+        self.lattice
+            .for_each_site_in_layer::<D>(self.dp, self.layers.lo, lo, hi, layer, f)
+    }
+
+    /// The height of `layer`'s sites.
+    pub(crate) fn height(&self, layer: i64) -> f64 {
+        self.lattice
+            .layer_height::<D>(self.dp, self.layers.lo, layer)
+    }
+
+    /// The wall layers' reach behind each face (low faces, then high) over the sites of
+    /// `layers`, in parallel; the reach of all layers is the maximum over any split of them.
+    pub(crate) fn reach(&self, layers: std::ops::RangeInclusive<i64>) -> Vec<f64> {
+        use rayon::prelude::*;
+        layers
+            .into_par_iter()
+            .map(|l| {
+                let mut r = self.layers.no_reach(D);
+                self.each(l, &mut |x| self.layers.grow_reach(&mut r, &x));
+                [r.0, r.1].concat()
+            })
+            .reduce(
+                || {
+                    let r = self.layers.no_reach(D);
+                    [r.0, r.1].concat()
+                },
+                |a, b| a.iter().zip(&b).map(|(x, y)| x.max(*y)).collect(),
+            )
+    }
+
+    /// Sets the wall layers' reach (`reach`'s order) that sorts the sites.
+    pub(crate) fn set_reach(&mut self, reach: Vec<f64>) {
+        self.layers.reach_lo = reach[..D].to_vec();
+        self.layers.reach_hi = reach[D..].to_vec();
     }
 }
 
 /// Where the wall and dummy layers of a case lie: wall sites are the first lattice layer
 /// behind a walled face (less than one layer step behind it, whether or not the domain's
 /// length is a whole number of steps); dummies out to r_e behind that.
-struct Layers<'a> {
+pub(crate) struct Layers<'a> {
     lo: &'a [f64],
     hi: &'a [f64],
     faces: Vec<Face>,
@@ -196,16 +202,6 @@ impl<'a> Layers<'a> {
             }
         }
         (ext_lo, ext_hi)
-    }
-
-    /// Dummies reach r_e beyond the deepest wall layer of their face, and at least
-    /// d_p / 2 + r_e behind the face.
-    fn set_reach<const D: usize>(&mut self, sites: &[Vector<D>]) {
-        let mut reach = self.no_reach(D);
-        for x in sites {
-            self.grow_reach(&mut reach, x);
-        }
-        (self.reach_lo, self.reach_hi) = reach;
     }
 
     /// The reach before any site: d_p / 2 behind every face.
@@ -278,7 +274,8 @@ impl<'a> Layers<'a> {
 }
 
 /// What a site becomes (`Classes::of`).
-enum Class {
+#[derive(Clone, Copy, PartialEq)]
+pub(crate) enum Class {
     Dropped,
     Wall,
     Dummy,
@@ -287,7 +284,7 @@ enum Class {
 
 /// The rule that sorts a case's sites: `Layers::place`, then inside the domain the fluid of
 /// the last region that contains the site (none, or a void fluid: no particle).
-struct Classes<'a> {
+pub(crate) struct Classes<'a> {
     case: &'a Case,
     layers: &'a Layers<'a>,
     shapes: Vec<Shape>,
@@ -295,7 +292,7 @@ struct Classes<'a> {
 }
 
 impl<'a> Classes<'a> {
-    fn new(case: &'a Case, layers: &'a Layers<'a>) -> Result<Classes<'a>, SimError> {
+    pub(crate) fn new(case: &'a Case, layers: &'a Layers<'a>) -> Result<Classes<'a>, SimError> {
         let shapes: Vec<Shape> = (0..case.regions.len())
             .map(|i| case.shape(i))
             .collect::<Result<_, CaseError>>()?;
@@ -312,7 +309,7 @@ impl<'a> Classes<'a> {
         })
     }
 
-    fn of<const D: usize>(&self, s: &Vector<D>) -> Class {
+    pub(crate) fn of<const D: usize>(&self, s: &Vector<D>) -> Class {
         match self.layers.place(s) {
             Place::Dropped => Class::Dropped,
             Place::Wall => Class::Wall,
@@ -344,132 +341,6 @@ enum Place {
     Inside,
 }
 
-/// The sites of a scene by kind, the fluid ones with their fluid's index.
-struct Sites<const D: usize> {
-    fluid: Vec<(Vector<D>, i32)>,
-    wall: Vec<Vector<D>>,
-    dummy: Vec<Vector<D>>,
-}
-
-impl<const D: usize> Sites<D> {
-    /// Sorts the lattice's `sites` by `Layers::place`; a site inside the domain takes the
-    /// fluid of the last region that contains it, and stays empty where that fluid is void
-    /// or no region contains it. An error where no fluid site is left.
-    fn sort(case: &Case, layers: &Layers, sites: Vec<Vector<D>>) -> Result<Sites<D>, SimError> {
-        let classes = Classes::new(case, layers)?;
-        let mut out = Sites {
-            fluid: Vec::new(),
-            wall: Vec::new(),
-            dummy: Vec::new(),
-        };
-        for s in sites {
-            match classes.of(&s) {
-                Class::Dropped => {}
-                Class::Wall => out.wall.push(s),
-                Class::Dummy => out.dummy.push(s),
-                Class::Fluid(f) => out.fluid.push((s, f)),
-            }
-        }
-        if out.fluid.is_empty() {
-            return Err(SimError::NoParticles);
-        }
-        Ok(out)
-    }
-
-    /// The particles: the fluid sites, then the wall and the dummy sites, numbered in that
-    /// order; with the indices of the first wall and the first dummy particle.
-    fn particles(&self) -> (Particles<D>, usize, usize) {
-        let mut p = Particles::<D>::default();
-        let mut id = 0u64;
-        for &(s, f) in &self.fluid {
-            p.push(s, Kind::Fluid, f, id);
-            id += 1;
-        }
-        let first_wall = p.len();
-        for s in &self.wall {
-            p.push(*s, Kind::Wall, -1, id);
-            id += 1;
-        }
-        let first_dummy = p.len();
-        for s in &self.dummy {
-            p.push(*s, Kind::Dummy, -1, id);
-            id += 1;
-        }
-        (p, first_wall, first_dummy)
-    }
-}
-
-/// The wall particles in a hash grid of cubic cells, for the nearest one of each dummy.
-struct WallGrid<const D: usize> {
-    cell: f64,
-    grid: HashMap<[i64; D], Vec<usize>>,
-}
-
-impl<const D: usize> WallGrid<D> {
-    /// The grid of the wall sites `walls`, particle `first_wall + w` for site `w`.
-    fn new(walls: &[Vector<D>], first_wall: usize, cell: f64) -> WallGrid<D> {
-        let mut g = WallGrid {
-            cell,
-            grid: HashMap::new(),
-        };
-        for (w, s) in walls.iter().enumerate() {
-            let k = g.key(s);
-            g.grid.entry(k).or_default().push(first_wall + w);
-        }
-        g
-    }
-
-    fn key(&self, x: &Vector<D>) -> [i64; D] {
-        let mut k = [0i64; D];
-        for a in 0..D {
-            k[a] = (x[a] / self.cell).floor() as i64;
-        }
-        k
-    }
-
-    /// The index of the wall particle of `p` nearest to `s` among the 5^D cells around
-    /// `s`'s (the first one found on a tie), u32::MAX where there is none.
-    fn nearest(&self, p: &Particles<D>, s: &Vector<D>) -> u32 {
-        let c = self.key(s);
-        let mut best = (f64::INFINITY, u32::MAX);
-        let mut off = [-2i64; D];
-        loop {
-            let mut k = c;
-            for a in 0..D {
-                k[a] += off[a];
-            }
-            if let Some(ws) = self.grid.get(&k) {
-                for &w in ws {
-                    let r = (p.pos[w] - s).norm_squared();
-                    if r < best.0 {
-                        best = (r, w as u32);
-                    }
-                }
-            }
-            if !next_offset(&mut off) {
-                return best.1;
-            }
-        }
-    }
-}
-
-/// Steps the cell offset `off` through [-2, 2]^D, the first axis fastest; false after the
-/// last one.
-fn next_offset<const D: usize>(off: &mut [i64; D]) -> bool {
-    let mut a = 0;
-    loop {
-        off[a] += 1;
-        if off[a] <= 2 {
-            return true;
-        }
-        off[a] = -2;
-        a += 1;
-        if a == D {
-            return false;
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -497,7 +368,7 @@ mod tests {
 
     /// Fluid volume of a region: particle count times the volume per particle.
     fn filled_volume<const D: usize>(case: &Case) -> f64 {
-        let s = Scene::<D>::build(case).unwrap();
+        let s = local::build::<D>(case, &crate::comm::Comm::serial()).unwrap();
         let n = s.particles.count(Kind::Fluid) as f64;
         n * s.lattice.volume_factor() * case.particles.spacing.powi(D as i32)
     }
@@ -562,7 +433,7 @@ mod tests {
     #[test]
     fn fluid_inside_walls_and_dummies_behind_the_face() {
         let case = case_with("shape = \"box\"\nlo = [0.0, 0.0]\nhi = [1.0, 0.5]", 2);
-        let s = Scene::<2>::build(&case).unwrap();
+        let s = local::build::<2>(&case, &crate::comm::Comm::serial()).unwrap();
         let p = &s.particles;
         let re = case.support_radius();
         for i in 0..p.len() {
@@ -576,7 +447,7 @@ mod tests {
         // Every dummy has a wall partner within r_e.
         for i in 0..p.len() {
             if p.kind[i] == Kind::Dummy {
-                let w = s.partner[i] as usize;
+                let w = p.partner[i] as usize;
                 assert_eq!(p.kind[w], Kind::Wall);
                 assert!((p.pos[w] - p.pos[i]).norm() < re);
             }
