@@ -20,15 +20,24 @@ impl Lattice {
         match self {
             Lattice::Square | Lattice::Cubic => {}
             Lattice::Hex => {
-                x[0] += 0.5 * idx[1].rem_euclid(2) as f64;
+                x[0] += self.first_axis_shift(idx);
             }
             Lattice::Hcp => {
                 let layer = idx[2].rem_euclid(2) as f64;
-                x[0] += 0.5 * idx[1].rem_euclid(2) as f64 + 0.5 * layer;
+                x[0] += self.first_axis_shift(idx);
                 x[1] += layer * s[1] / 3.0;
             }
         }
         x
+    }
+
+    /// The offset along the first axis of the staggered lattices' rows and layers (in d_p).
+    fn first_axis_shift(self, idx: &[i64]) -> f64 {
+        match self {
+            Lattice::Square | Lattice::Cubic => 0.0,
+            Lattice::Hex => 0.5 * idx[1].rem_euclid(2) as f64,
+            Lattice::Hcp => 0.5 * idx[1].rem_euclid(2) as f64 + 0.5 * idx[2].rem_euclid(2) as f64,
+        }
     }
 
     /// All sites of the lattice anchored at `origin` with spacing `dp` that lie in the closed
@@ -120,6 +129,124 @@ impl Lattice {
                 if k == D {
                     return;
                 }
+            }
+        }
+    }
+}
+
+/// One row of a layer: the sites with the same lattice indices but the first, which lie in
+/// a box (`Lattice::for_each_row_in_layer`); sites `first..=last` along the first axis, in
+/// steps of one d_p.
+pub struct Row<const D: usize> {
+    lattice: Lattice,
+    dp: f64,
+    origin: [f64; 3],
+    idx: [i64; 3],
+    /// A site of the row (its other coordinates), and its first axis's step and shift.
+    fixed: Vector<D>,
+    step: f64,
+    shift: f64,
+    pub first: i64,
+    pub last: i64,
+}
+
+impl<const D: usize> Row<D> {
+    /// The site of first-axis index `i`: bit for bit the one `for_each_site_in_layer` gives
+    /// (the same operations as `Lattice::site` on the first axis).
+    #[inline]
+    pub fn site(&self, i: i64) -> Vector<D> {
+        let mut p = self.fixed;
+        let x = (i as f64 + 0.5) * self.step;
+        let x = match self.lattice {
+            Lattice::Square | Lattice::Cubic => x,
+            Lattice::Hex | Lattice::Hcp => x + self.shift,
+        };
+        p[0] = self.origin[0] + x * self.dp;
+        p
+    }
+
+    /// Sets the row's other indices.
+    fn set(&mut self, idx: [i64; 3]) {
+        self.idx = idx;
+        let x = self.lattice.site(&idx[..D]);
+        for (k, xk) in x.iter().enumerate().take(D) {
+            self.fixed[k] = self.origin[k] + xk * self.dp;
+        }
+        self.shift = self.lattice.first_axis_shift(&idx[..D]);
+    }
+}
+
+impl Lattice {
+    /// Calls `f` for each row of the sites of the closed box [lo, hi] (tolerance 1e-9 d_p)
+    /// whose last lattice index is `layer`: the sites `for_each_site_in_layer` gives, a row at
+    /// a time, in its order. Rows without a site in the box are skipped.
+    pub fn for_each_row_in_layer<const D: usize>(
+        self,
+        dp: f64,
+        origin: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+        layer: i64,
+        mut f: impl FnMut(&Row<D>),
+    ) {
+        let s = self.steps();
+        let tol = 1e-9 * dp;
+        let mut first = [0i64; 3];
+        let mut last = [0i64; 3];
+        for k in 0..D {
+            first[k] = ((lo[k] - origin[k]) / (s[k] * dp)).floor() as i64 - 2;
+            last[k] = ((hi[k] - origin[k]) / (s[k] * dp)).ceil() as i64 + 2;
+        }
+        first[D - 1] = layer;
+        last[D - 1] = layer;
+        let mut o = [0.0; 3];
+        o[..D].copy_from_slice(&origin[..D]);
+        let mut row = Row::<D> {
+            lattice: self,
+            dp,
+            origin: o,
+            idx: first,
+            fixed: Vector::<D>::zeros(),
+            step: s[0],
+            shift: 0.0,
+            first: 0,
+            last: -1,
+        };
+        row.set(first);
+        let inside = |p: &Vector<D>, k: usize| p[k] >= lo[k] - tol && p[k] <= hi[k] + tol;
+        loop {
+            // The other axes are fixed along the row; the first axis's inside sites are
+            // contiguous.
+            let probe = row.site(first[0]);
+            if (1..D).all(|k| inside(&probe, k)) {
+                let (mut a, mut b) = (first[0], last[0]);
+                while a <= b && !inside(&row.site(a), 0) {
+                    a += 1;
+                }
+                while b >= a && !inside(&row.site(b), 0) {
+                    b -= 1;
+                }
+                if a <= b {
+                    row.first = a;
+                    row.last = b;
+                    f(&row);
+                }
+            }
+            // Odometer over the other axes but the last, second axis fastest.
+            let mut k = 1;
+            loop {
+                if k >= D - 1 {
+                    return;
+                }
+                let mut idx = row.idx;
+                idx[k] += 1;
+                if idx[k] <= last[k] {
+                    row.set(idx);
+                    break;
+                }
+                idx[k] = first[k];
+                row.set(idx);
+                k += 1;
             }
         }
     }

@@ -1,5 +1,5 @@
 //! The size of a case before anything is built: its particles per fluid, wall and dummy,
-//! counted site by site without storing any (`scene::count`), or above COUNT_PER_THREAD
+//! counted without storing a site (`scene::count`, a row at a time), or above COUNT_PER_THREAD
 //! particles per thread an upper estimate from volumes (the regions' boxes within the
 //! domain, the wall and dummy layers); the memory one rank needs to build its slab of the
 //! scene (`scene::local`: each rank makes only its own) and to run; and the memory a rank
@@ -12,8 +12,9 @@ use crate::particles::Particles;
 use crate::scene::SceneCounts;
 
 /// Cases estimated at up to this many particles per thread are counted exactly before
-/// building (`scene::count`: about 2 s per thread at this size here).
-pub const COUNT_PER_THREAD: f64 = 1e7;
+/// building (`scene::count`, a row of the lattice at a time: 3.6 s for 9.6e9 particles on
+/// the 2 threads here).
+pub const COUNT_PER_THREAD: f64 = 1e10;
 
 /// Bytes per site of its slab while a rank builds it: the sites of its layers with their
 /// class (position and fluid), then the particle arrays.

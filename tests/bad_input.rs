@@ -316,13 +316,13 @@ fn a_case_too_big_for_memory_is_refused_before_building() {
     ]);
     assert!(!ok, "{text}");
     assert!(
-        text.contains("Error: the case is too big: up to 4.927e8 particles need about"),
+        text.contains("Error: the case is too big: 492669048 particles need about"),
         "{text}"
     );
     // Each rank builds its own slab alone: more ranks help at start-up too.
     assert!(
         text.contains(
-            "50.02 GiB to build the scene, 208.32 GiB to run), above the 16.00 GiB \
+            "50.01 GiB to build the scene, 208.29 GiB to run), above the 16.00 GiB \
              a rank may use (parallel.memory_per_rank). Run on at least 14 ranks"
         ),
         "{text}"

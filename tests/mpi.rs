@@ -267,7 +267,7 @@ fn too_many_ranks_for_the_domain_is_a_clear_error() {
     );
     assert!(
         text.contains(
-            "Error: too many ranks for this domain: the slab of rank 0 of 4 is 8.6581e-3 m thick, \
+            "Error: too many ranks for this domain: the slab of rank 0 of 4 is 6.4952e-3 m thick, \
              less than the halo depth 1.0500e-2 m (r_e). Run on at most 2 ranks, or use a finer \
              particles.spacing\n"
         ),

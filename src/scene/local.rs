@@ -107,7 +107,8 @@ pub(crate) struct LayerTable {
 }
 
 impl LayerTable {
-    /// The table of `plan`'s layers with the sites of `layers` counted, in parallel.
+    /// The table of `plan`'s layers with the sites of `layers` counted (a row at a time),
+    /// in parallel.
     fn count<const D: usize>(
         plan: &Plan<D>,
         classes: &Classes,
@@ -115,18 +116,14 @@ impl LayerTable {
     ) -> LayerTable {
         use rayon::prelude::*;
         let n = (plan.last - plan.first + 1) as usize;
+        let nf = classes.fluids();
         let mut sites = vec![0u64; 3 * n];
         let counted: Vec<(i64, [u64; 3])> = layers
             .into_par_iter()
             .map(|l| {
-                let mut c = [0u64; 3];
-                plan.each(l, &mut |x| match classes.of(&x) {
-                    Class::Dropped => {}
-                    Class::Fluid(_) => c[0] += 1,
-                    Class::Wall => c[1] += 1,
-                    Class::Dummy => c[2] += 1,
-                });
-                (l, c)
+                let mut t = vec![0u64; nf + 2];
+                plan.rows(l, &mut |row| classes.count_row(row, &mut t));
+                (l, [t[..nf].iter().sum(), t[nf], t[nf + 1]])
             })
             .collect();
         for (l, c) in counted {

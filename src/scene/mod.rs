@@ -4,6 +4,7 @@
 //! `local::build` makes each rank's slab of them alone (start-up in O(N/P)).
 
 pub mod local;
+mod rows;
 
 use crate::config::{Case, Face, Shape};
 use crate::error::{CaseError, SimError};
@@ -36,9 +37,9 @@ impl SceneCounts {
     }
 }
 
-/// The counts of `case`'s scene, site by site without storing any (`local::build` sorts
-/// the same sites by the same rule), in parallel over the lattice's layers. Equal to the
-/// built scene's counts summed over the ranks.
+/// The counts of `case`'s scene without storing a site, a row of the lattice at a time
+/// (`rows`; `local::build` sorts the same sites by the same rule), in parallel over the
+/// lattice's layers. Equal to the built scene's counts summed over the ranks.
 pub fn count<const D: usize>(case: &Case) -> Result<SceneCounts, SimError> {
     use rayon::prelude::*;
     let mut plan = Plan::<D>::new(case)?;
@@ -46,31 +47,22 @@ pub fn count<const D: usize>(case: &Case) -> Result<SceneCounts, SimError> {
     plan.set_reach(reach);
     let classes = Classes::new(case, &plan.layers)?;
     let nf = case.fluids.len();
-    let zero = || SceneCounts {
-        per_fluid: vec![0; nf],
-        wall: 0,
-        dummy: 0,
-    };
-    let counts = (plan.first..=plan.last)
+    let tally = (plan.first..=plan.last)
         .into_par_iter()
         .map(|l| {
-            let mut c = zero();
-            plan.each(l, &mut |x| match classes.of(&x) {
-                Class::Dropped => {}
-                Class::Wall => c.wall += 1,
-                Class::Dummy => c.dummy += 1,
-                Class::Fluid(f) => c.per_fluid[f as usize] += 1,
-            });
-            c
+            let mut t = vec![0u64; nf + 2];
+            plan.rows(l, &mut |row| classes.count_row(row, &mut t));
+            t
         })
-        .reduce(zero, |mut a, b| {
-            for (x, y) in a.per_fluid.iter_mut().zip(&b.per_fluid) {
-                *x += y;
-            }
-            a.wall += b.wall;
-            a.dummy += b.dummy;
-            a
-        });
+        .reduce(
+            || vec![0u64; nf + 2],
+            |a, b| a.iter().zip(&b).map(|(x, y)| x + y).collect(),
+        );
+    let counts = SceneCounts {
+        per_fluid: tally[..nf].iter().map(|&n| n as usize).collect(),
+        wall: tally[nf] as usize,
+        dummy: tally[nf + 1] as usize,
+    };
     if counts.per_fluid.iter().all(|&n| n == 0) {
         return Err(SimError::NoParticles);
     }
@@ -116,6 +108,13 @@ impl<'a, const D: usize> Plan<'a, D> {
             .for_each_site_in_layer::<D>(self.dp, self.layers.lo, lo, hi, layer, f)
     }
 
+    /// Calls `f` for each row of `layer` (`Lattice::for_each_row_in_layer`).
+    pub(crate) fn rows(&self, layer: i64, f: &mut dyn FnMut(&crate::lattice::Row<D>)) {
+        let (lo, hi) = (&self.ext_lo, &self.ext_hi);
+        self.lattice
+            .for_each_row_in_layer::<D>(self.dp, self.layers.lo, lo, hi, layer, f)
+    }
+
     /// The height of `layer`'s sites.
     pub(crate) fn height(&self, layer: i64) -> f64 {
         self.lattice
@@ -130,7 +129,7 @@ impl<'a, const D: usize> Plan<'a, D> {
             .into_par_iter()
             .map(|l| {
                 let mut r = self.layers.no_reach(D);
-                self.each(l, &mut |x| self.layers.grow_reach(&mut r, &x));
+                self.rows(l, &mut |row| self.layers.grow_reach_row(&mut r, row));
                 [r.0, r.1].concat()
             })
             .reduce(
@@ -228,7 +227,7 @@ impl<'a> Layers<'a> {
     /// Where site `s` goes: dropped (outside the domain, past the dummies, or the image of a
     /// periodic site), a wall or dummy site (behind a walled face; a site on it counts as
     /// behind it), or inside the domain.
-    fn place<const D: usize>(&self, s: &Vector<D>) -> Place {
+    pub(crate) fn place<const D: usize>(&self, s: &Vector<D>) -> Place {
         let (lo, hi, tol) = (self.lo, self.hi, self.tol);
         // Distance behind each face; a site on a walled face counts as behind it.
         let mut behind = false;
@@ -309,16 +308,20 @@ impl<'a> Classes<'a> {
         })
     }
 
+    /// The case's fluids.
+    pub(crate) fn fluids(&self) -> usize {
+        self.case.fluids.len()
+    }
+
     pub(crate) fn of<const D: usize>(&self, s: &Vector<D>) -> Class {
         match self.layers.place(s) {
             Place::Dropped => Class::Dropped,
             Place::Wall => Class::Wall,
             Place::Dummy => Class::Dummy,
             Place::Inside => {
-                let x: Vec<f64> = (0..D).map(|k| s[k]).collect();
                 let mut fluid = -1;
                 for (shape, &f) in self.shapes.iter().zip(&self.fluid_of_region) {
-                    if shape.contains(&x) {
+                    if shape.contains(s.as_slice()) {
                         fluid = f;
                     }
                 }
@@ -334,7 +337,7 @@ impl<'a> Classes<'a> {
 }
 
 /// Where a site goes (`Layers::place`).
-enum Place {
+pub(crate) enum Place {
     Dropped,
     Wall,
     Dummy,
@@ -371,6 +374,125 @@ mod tests {
         let s = local::build::<D>(case, &crate::comm::Comm::serial()).unwrap();
         let n = s.particles.count(Kind::Fluid) as f64;
         n * s.lattice.volume_factor() * case.particles.spacing.powi(D as i32)
+    }
+
+    /// The counts site by site (`Classes::of` on every site of the plan), against which the
+    /// row-wise `count` is checked.
+    fn count_sites<const D: usize>(case: &Case) -> (Vec<u64>, Vec<f64>) {
+        let mut plan = Plan::<D>::new(case).unwrap();
+        let mut r = plan.layers.no_reach(D);
+        for l in plan.first..=plan.last {
+            plan.each(l, &mut |x| plan.layers.grow_reach(&mut r, &x));
+        }
+        let reach = [r.0, r.1].concat();
+        plan.set_reach(reach.clone());
+        let classes = Classes::new(case, &plan.layers).unwrap();
+        let nf = case.fluids.len();
+        let mut t = vec![0u64; nf + 2];
+        for l in plan.first..=plan.last {
+            plan.each(l, &mut |x| match classes.of(&x) {
+                Class::Dropped => {}
+                Class::Fluid(f) => t[f as usize] += 1,
+                Class::Wall => t[nf] += 1,
+                Class::Dummy => t[nf + 1] += 1,
+            });
+        }
+        (t, reach)
+    }
+
+    /// Counting a row at a time gives the counts and the wall reach of sorting every site,
+    /// for every case of cases/ at its own spacing and at two others, on the square and the
+    /// staggered lattices.
+    #[test]
+    fn rows_count_as_the_sites_do() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+            .collect();
+        files.sort();
+        let mut checked = 0;
+        for f in files {
+            let base = Case::load(&f, &[]).unwrap();
+            let dp = base.particles.spacing;
+            for scale in [1.0, 1.37, 2.9] {
+                let mut sets = vec![format!("particles.spacing={}", dp * scale)];
+                if scale == 1.37 {
+                    let l = if base.dim == 2 { "square" } else { "cubic" };
+                    sets.push(format!("particles.lattice=\"{l}\""));
+                }
+                let Ok(case) = Case::load(&f, &sets) else {
+                    // A spacing the case refuses (a periodic length off the lattice).
+                    continue;
+                };
+                let (rows, sites) = if case.dim == 2 {
+                    let mut p = Plan::<2>::new(&case).unwrap();
+                    let r = p.reach(p.first..=p.last);
+                    p.set_reach(r.clone());
+                    (count::<2>(&case).map(|c| (c, r)), count_sites::<2>(&case))
+                } else {
+                    let mut p = Plan::<3>::new(&case).unwrap();
+                    let r = p.reach(p.first..=p.last);
+                    p.set_reach(r.clone());
+                    (count::<3>(&case).map(|c| (c, r)), count_sites::<3>(&case))
+                };
+                let (c, reach) = rows.unwrap();
+                let mut got: Vec<u64> = c.per_fluid.iter().map(|&n| n as u64).collect();
+                got.extend([c.wall as u64, c.dummy as u64]);
+                assert_eq!(got, sites.0, "{} {sets:?}", f.display());
+                assert_eq!(reach, sites.1, "{} {sets:?}: reach", f.display());
+                checked += 1;
+            }
+        }
+        assert!(checked > 40, "{checked}");
+        // Overlapping regions of every shape, a void, a tilted half-space, walls on some faces.
+        for (dim, lattice) in [(2, "hex"), (2, "square"), (3, "hcp"), (3, "cubic")] {
+            let v = |x: &[f64]| {
+                let s: Vec<String> = x[..dim].iter().map(|a| format!("{a:?}")).collect();
+                format!("[{}]", s.join(", "))
+            };
+            let regions = [
+                format!("fluid = \"w\"\nshape = \"half_space\"\npoint = {}\nnormal = {}", v(&[0.0, 0.0, 0.61]), v(&[0.31, 0.17, 1.0])),
+                format!("fluid = \"o\"\nshape = \"box\"\nlo = {}\nhi = {}", v(&[0.13, 0.21, 0.33]), v(&[0.77, 0.69, 0.81])),
+                format!("fluid = \"vac\"\nshape = \"sphere\"\ncenter = {}\nradius = 0.23", v(&[0.41, 0.52, 0.47])),
+                format!("fluid = \"w\"\nshape = \"ellipsoid\"\ncenter = {}\nradii = {}", v(&[0.55, 0.45, 0.5]), v(&[0.31, 0.12, 0.2])),
+                format!("fluid = \"o\"\nshape = \"cylinder\"\ncenter = {}\nradius = 0.19\nheight = 0.37", v(&[0.83, 0.1, 0.05])),
+            ];
+            let (g, faces) = if dim == 2 {
+                ("[0.0, -9.81]", "[\"-y\", \"+x\"]")
+            } else {
+                ("[0.0, 0.0, -9.81]", "[\"-z\", \"+x\", \"-y\"]")
+            };
+            let text = format!(
+                "version = 1\nname = \"t\"\ndim = {dim}\n[domain]\nlo = {}\nhi = {}\n\
+                 [particles]\nspacing = 0.013\nlattice = \"{lattice}\"\n[physics]\ngravity = {g}\n\
+                 [[fluid]]\nname = \"w\"\ndensity = 1000.0\nviscosity = 1e-6\n\
+                 [[fluid]]\nname = \"o\"\ndensity = 900.0\nviscosity = 1e-5\n\
+                 [[fluid]]\nname = \"vac\"\ndensity = 1.0\nviscosity = 1e-5\ngas = \"void\"\n\
+                 {}\n[walls]\nfaces = {faces}\n[time]\nend = 1.0\ndt_max = 1e-3\n",
+                v(&[0.0; 3]),
+                v(&[1.0, 0.93, 1.07]),
+                regions
+                    .iter()
+                    .map(|r| format!("[[region]]\n{r}\n"))
+                    .collect::<String>(),
+            );
+            let case = Case::from_str_with(&text, &[]).unwrap();
+            let (rows, sites) = if dim == 2 {
+                (count::<2>(&case).unwrap(), count_sites::<2>(&case).0)
+            } else {
+                (count::<3>(&case).unwrap(), count_sites::<3>(&case).0)
+            };
+            let mut got: Vec<u64> = rows.per_fluid.iter().map(|&n| n as u64).collect();
+            got.extend([rows.wall as u64, rows.dummy as u64]);
+            assert_eq!(got, sites, "{dim}D {lattice}");
+            // The void holds none; the rest some.
+            assert!(
+                got[2] == 0 && [0, 1, 3, 4].iter().all(|&k| got[k] > 0),
+                "{got:?}"
+            );
+        }
     }
 
     #[test]
