@@ -135,7 +135,7 @@ fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
     if sizing.particles <= mpsflow::sizing::COUNT_PER_THREAD * threads {
         let counts = mpsflow::scene::count::<D>(&case)?;
         let names = case.fluids.iter().map(|f| f.name.clone()).collect();
-        sizing = sizing.with_counts(counts, names, bytes);
+        sizing = sizing.with_counts(counts, names, bytes, &case);
     }
     if args.command == "check" && launcher_root() {
         println!("{sizing}");
@@ -203,7 +203,7 @@ fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
 fn check_builds(
     case: &Case,
     sizing: &mpsflow::sizing::Sizing,
-    bytes: impl Fn(f64) -> f64,
+    bytes: impl Fn(f64, bool) -> f64,
 ) -> Result<bool> {
     if !launcher_root() {
         return Ok(false);
@@ -213,12 +213,20 @@ fn check_builds(
     }
     let mut one = mpsflow::sizing::Sizing::of(case, 1, &bytes)?;
     if let Some((counts, names)) = &sizing.counts {
-        one = one.with_counts(counts.clone(), names.clone(), &bytes);
+        one = one.with_counts(counts.clone(), names.clone(), &bytes, case);
     }
-    if let Err(e) = one.refuse() {
+    if one.refuse().is_err() {
+        let gib = |b: f64| b / (1u64 << 30) as f64;
+        let limit = match &one.limit {
+            Some((l, source)) if one.need() > *l => {
+                format!(", above the {:.2} GiB it may use ({source})", gib(*l))
+            }
+            _ => ", and more particles than one process's u32 indices hold".to_string(),
+        };
         println!(
-            "not built by `check` (it builds the whole scene in one process, and `run` each \
-             rank's slab alone): in one process, {e}"
+            "the report is not built by `check`: it builds the whole scene in one process, \
+             which would need about {:.2} GiB{limit}; `run` builds each rank's slab alone",
+            gib(one.need())
         );
         println!("case is valid");
         return Ok(false);

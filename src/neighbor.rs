@@ -410,7 +410,9 @@ pub fn build_list<const D: usize>(
                     ncand += e - s;
                 });
                 if buf.len() < before + ncand {
-                    buf.resize((before + ncand).max(2 * buf.len()), 0);
+                    // Only as long as this row needs: the capacity grows by doubling, the
+                    // zeroed (resident) length does not run ahead of the entries.
+                    buf.resize(before + ncand, 0);
                 }
                 let me = i as u32;
                 if nrange <= ranges.len() {

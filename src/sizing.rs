@@ -41,12 +41,12 @@ pub struct Sizing {
 }
 
 impl Sizing {
-    /// The size of `case` on `ranks` ranks. `bytes_per_particle(neighbours)` is the solver's
-    /// estimate of its arrays per particle.
+    /// The size of `case` on `ranks` ranks. `bytes_per_particle(neighbours, amg)` is the
+    /// solver's estimate of its peak per particle (with BoomerAMG or not).
     pub fn of(
         case: &Case,
         ranks: usize,
-        bytes_per_particle: impl Fn(f64) -> f64,
+        bytes_per_particle: impl Fn(f64, bool) -> f64,
     ) -> Result<Sizing, SimError> {
         let d = case.dim;
         let lattice = case.lattice()?;
@@ -86,7 +86,8 @@ impl Sizing {
             counts: None,
             ranks,
             startup_bytes: particles / ranks as f64 * STARTUP_BYTES_PER_SITE as f64,
-            run_bytes: particles / ranks as f64 * bytes_per_particle(neighbours),
+            run_bytes: particles / ranks as f64
+                * bytes_per_particle(neighbours, amg(case, particles)),
             limit: memory_limit(case, ranks),
         })
     }
@@ -97,11 +98,12 @@ impl Sizing {
         mut self,
         counts: SceneCounts,
         names: Vec<String>,
-        bytes_per_particle: impl Fn(f64) -> f64,
+        bytes_per_particle: impl Fn(f64, bool) -> f64,
+        case: &Case,
     ) -> Sizing {
         let n = (counts.per_fluid.iter().sum::<usize>() + counts.wall + counts.dummy) as f64;
         self.startup_bytes *= n / self.particles;
-        self.run_bytes = n / self.ranks as f64 * bytes_per_particle(self.neighbours);
+        self.run_bytes = n / self.ranks as f64 * bytes_per_particle(self.neighbours, amg(case, n));
         self.particles = n;
         self.counts = Some((counts, names));
         self
@@ -179,6 +181,14 @@ impl Sizing {
             hint,
         })
     }
+}
+
+/// Whether `case` at `particles` particles runs with BoomerAMG (`auto` resolved as
+/// `Simulation::new` will).
+fn amg(case: &Case, particles: f64) -> bool {
+    let mut p = case.pressure.clone();
+    p.resolve_preconditioner(particles);
+    p.preconditioner == crate::pressure::Preconditioner::Boomeramg
 }
 
 /// The memory a rank may use: `parallel.memory_per_rank`, else the node's available memory

@@ -4,7 +4,7 @@
 
 use rayon::prelude::*;
 
-use super::ppe::{build_rows, is_unknown, source, PpeInputs, PpeParams, PpeSystem};
+use super::ppe::{fill_rows, is_unknown, source, PpeInputs, PpeParams, PpeSystem};
 use crate::neighbor::NeighborList;
 use crate::particles::Kind;
 
@@ -260,76 +260,82 @@ impl PpeSystem {
                 ppr.rho_class[c as usize]
             }
         };
-        let parts = build_rows(nrows, |r, cols, vals| {
-            let i = particle_of[r] as usize;
-            let c = rc[r];
-            let is_wall = inp.kind[i] == Kind::Wall;
-            // A fluid row's own density (smoothed where that is on); its class's
-            // density toward walls, as a wall row's.
-            let rho_i = if is_wall { rho_of(c, i) } else { inp.rho[i] };
-            let rho_c = rho_of(c, i);
-            let mut d = prm.alpha / dt2;
-            let mut hydro = 0.0;
-            list.for_each_within(i, inp.pos, re, |j, _, _, w| {
-                let (col, b) = match (inp.kind[j], is_wall) {
-                    (Kind::Dummy, _) => return,
-                    (Kind::Fluid, false) => (row_of[j], 2.0 / (rho_i + inp.rho[j])),
-                    (Kind::Fluid, true) => {
-                        if c == NO_CLASS || ppr.class[j] != c {
-                            return; // another phase's fluid is not this row's
+        let bound = |r: usize| list.of(particle_of[r] as usize).len();
+        fill_rows(
+            &mut self.matrix,
+            &mut self.rhs,
+            nrows,
+            bound,
+            |r, cols, vals| {
+                let i = particle_of[r] as usize;
+                let c = rc[r];
+                let is_wall = inp.kind[i] == Kind::Wall;
+                // A fluid row's own density (smoothed where that is on); its class's
+                // density toward walls, as a wall row's.
+                let rho_i = if is_wall { rho_of(c, i) } else { inp.rho[i] };
+                let rho_c = rho_of(c, i);
+                let mut d = prm.alpha / dt2;
+                let mut hydro = 0.0;
+                list.for_each_within(i, inp.pos, re, |j, _, _, w| {
+                    let (col, b) = match (inp.kind[j], is_wall) {
+                        (Kind::Dummy, _) => return,
+                        (Kind::Fluid, false) => (row_of[j], 2.0 / (rho_i + inp.rho[j])),
+                        (Kind::Fluid, true) => {
+                            if c == NO_CLASS || ppr.class[j] != c {
+                                return; // another phase's fluid is not this row's
+                            }
+                            (row_of[j], 2.0 / (rho_i + rho_i))
                         }
-                        (row_of[j], 2.0 / (rho_i + rho_i))
+                        // A fluid of class c sees wall j's class-c row, with its own
+                        // density.
+                        (Kind::Wall, false) => (
+                            ppr.row_for(row_of, inp.kind, j, c).unwrap_or(u32::MAX),
+                            2.0 / (rho_c + rho_c),
+                        ),
+                        // Wall to wall: rows of one class, or a dry wall and the
+                        // other's primary row.
+                        (Kind::Wall, true) => {
+                            let pj = ppr.primary[j];
+                            let link = if c == NO_CLASS {
+                                Some((row_of[j], pj))
+                            } else if pj == NO_CLASS {
+                                (c == ppr.primary[i]).then_some((row_of[j], NO_CLASS))
+                            } else {
+                                ppr.row_for(row_of, inp.kind, j, c).map(|col| (col, c))
+                            };
+                            let Some((col, cj)) = link else {
+                                return;
+                            };
+                            if col == u32::MAX {
+                                return;
+                            }
+                            (col, 2.0 / (rho_i + rho_of(cj, j)))
+                        }
+                    };
+                    let coef = prm.c_lap * b * prm.laplacian.pair(w);
+                    d += coef;
+                    if col != u32::MAX {
+                        cols.push(col);
+                        vals.push(-coef);
+                        if is_wall && c != NO_CLASS {
+                            let mut gd = 0.0;
+                            for k in 0..D {
+                                gd += ppr.g[k] * (inp.pos[j][k] - inp.pos[i][k]);
+                            }
+                            hydro += coef * gd;
+                        }
                     }
-                    // A fluid of class c sees wall j's class-c row, with its own
-                    // density.
-                    (Kind::Wall, false) => (
-                        ppr.row_for(row_of, inp.kind, j, c).unwrap_or(u32::MAX),
-                        2.0 / (rho_c + rho_c),
-                    ),
-                    // Wall to wall: rows of one class, or a dry wall and the
-                    // other's primary row.
-                    (Kind::Wall, true) => {
-                        let pj = ppr.primary[j];
-                        let link = if c == NO_CLASS {
-                            Some((row_of[j], pj))
-                        } else if pj == NO_CLASS {
-                            (c == ppr.primary[i]).then_some((row_of[j], NO_CLASS))
-                        } else {
-                            ppr.row_for(row_of, inp.kind, j, c).map(|col| (col, c))
-                        };
-                        let Some((col, cj)) = link else {
-                            return;
-                        };
-                        if col == u32::MAX {
-                            return;
-                        }
-                        (col, 2.0 / (rho_i + rho_of(cj, j)))
-                    }
-                };
-                let coef = prm.c_lap * b * prm.laplacian.pair(w);
-                d += coef;
-                if col != u32::MAX {
-                    cols.push(col);
-                    vals.push(-coef);
-                    if is_wall && c != NO_CLASS {
-                        let mut gd = 0.0;
-                        for k in 0..D {
-                            gd += ppr.g[k] * (inp.pos[j][k] - inp.pos[i][k]);
-                        }
-                        hydro += coef * gd;
+                });
+                let mut s = source(inp, prm, i, is_wall);
+                if is_wall && c != NO_CLASS {
+                    let wsum: f64 = weight[i * nc..(i + 1) * nc].iter().sum();
+                    if wsum > 0.0 {
+                        s *= weight[i * nc + c as usize] / wsum;
                     }
                 }
-            });
-            let mut s = source(inp, prm, i, is_wall);
-            if is_wall && c != NO_CLASS {
-                let wsum: f64 = weight[i * nc..(i + 1) * nc].iter().sum();
-                if wsum > 0.0 {
-                    s *= weight[i * nc + c as usize] / wsum;
-                }
-            }
-            (d, -s - rho_i * hydro)
-        });
-        self.gather_rows(parts);
+                (d, -s - rho_i * hydro)
+            },
+        );
         pp.row_class = row_class;
     }
 

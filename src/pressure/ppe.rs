@@ -116,35 +116,74 @@ pub(crate) struct RowsChunk {
     rhs: Vec<f64>,
 }
 
-/// Builds rows 0..nrows in parallel chunks of 1024 consecutive rows: `row(r, cols, vals)`
-/// appends row r's off-diagonal entries and returns its diagonal and right-hand side.
-pub(crate) fn build_rows<F>(nrows: usize, row: F) -> Vec<RowsChunk>
-where
+/// Makes `matrix` and `rhs` of rows 0..nrows in parallel chunks of 1024 consecutive rows:
+/// `row(r, cols, vals)` appends row r's off-diagonal entries and returns its diagonal and
+/// right-hand side; `bound(r)` is at least their number. The chunks are made `WINDOW` at a
+/// time and copied into the matrix, then freed, so that beside the matrix only a window's
+/// entries are held; the matrix's arrays are reserved once at the bound (the pages past its
+/// entries are never touched).
+pub(crate) fn fill_rows<F>(
+    matrix: &mut CsrMatrix,
+    rhs: &mut Vec<f64>,
+    nrows: usize,
+    bound: impl Fn(usize) -> usize + Sync,
+    row: F,
+) where
     F: Fn(usize, &mut Vec<u32>, &mut Vec<f64>) -> (f64, f64) + Sync,
 {
     const CHUNK: usize = 1024;
-    (0..nrows.div_ceil(CHUNK))
-        .into_par_iter()
-        .map(|ch| {
-            let lo = ch * CHUNK;
-            let hi = (lo + CHUNK).min(nrows);
-            let mut c = RowsChunk {
-                counts: Vec::with_capacity(hi - lo),
-                cols: Vec::with_capacity((hi - lo) * 48),
-                vals: Vec::with_capacity((hi - lo) * 48),
-                diag: Vec::with_capacity(hi - lo),
-                rhs: Vec::with_capacity(hi - lo),
-            };
-            for r in lo..hi {
-                let before = c.cols.len();
-                let (d, b) = row(r, &mut c.cols, &mut c.vals);
-                c.counts.push((c.cols.len() - before) as u32);
-                c.diag.push(d);
-                c.rhs.push(b);
+    const WINDOW: usize = 64;
+    let chunk = |ch: usize| {
+        let lo = ch * CHUNK;
+        let hi = (lo + CHUNK).min(nrows);
+        let entries: usize = (lo..hi).map(&bound).sum();
+        let mut c = RowsChunk {
+            counts: Vec::with_capacity(hi - lo),
+            cols: Vec::with_capacity(entries),
+            vals: Vec::with_capacity(entries),
+            diag: Vec::with_capacity(hi - lo),
+            rhs: Vec::with_capacity(hi - lo),
+        };
+        for r in lo..hi {
+            let before = c.cols.len();
+            let (d, b) = row(r, &mut c.cols, &mut c.vals);
+            c.counts.push((c.cols.len() - before) as u32);
+            c.diag.push(d);
+            c.rhs.push(b);
+        }
+        c
+    };
+    let m = matrix;
+    let entries: usize = (0..nrows).into_par_iter().map(&bound).sum();
+    m.row_ptr.clear();
+    m.row_ptr.reserve_exact(nrows + 1);
+    m.row_ptr.push(0);
+    m.cols.clear();
+    m.cols.reserve_exact(entries);
+    m.vals.clear();
+    m.vals.reserve_exact(entries);
+    m.diag.clear();
+    m.diag.reserve_exact(nrows);
+    rhs.clear();
+    rhs.reserve_exact(nrows);
+    let chunks = nrows.div_ceil(CHUNK);
+    let mut acc = 0usize;
+    for w in (0..chunks).step_by(WINDOW) {
+        let parts: Vec<RowsChunk> = (w..(w + WINDOW).min(chunks))
+            .into_par_iter()
+            .map(chunk)
+            .collect();
+        for c in parts {
+            for &k in &c.counts {
+                acc += k as usize;
+                m.row_ptr.push(acc);
             }
-            c
-        })
-        .collect()
+            m.cols.extend_from_slice(&c.cols);
+            m.vals.extend_from_slice(&c.vals);
+            m.diag.extend_from_slice(&c.diag);
+            rhs.extend_from_slice(&c.rhs);
+        }
+    }
 }
 
 /// The source of particle i's row (seed eq. 9; Tanaka & Masunaga 2010): the divergence
@@ -186,31 +225,37 @@ impl PpeSystem {
         let dt2 = prm.dt * prm.dt;
         let row_of = &self.row_of;
         let particle_of = &self.particle_of;
-        let parts = build_rows(nrows, |r, cols, vals| {
-            let i = particle_of[r] as usize;
-            let rho_i = inp.rho[i];
-            let mut d = prm.alpha / dt2;
-            list.for_each_within(i, inp.pos, re, |j, _, _, w| {
-                if inp.kind[j] == Kind::Dummy {
-                    return;
-                }
-                let b = super::beta(
-                    rho_i,
-                    inp.rho[j],
-                    prm.wall_fluid_density && inp.kind[i] == Kind::Wall,
-                    prm.wall_fluid_density && inp.kind[j] == Kind::Wall,
-                );
-                let coef = prm.c_lap * b * prm.laplacian.pair(w);
-                d += coef;
-                let cj = row_of[j];
-                if cj != u32::MAX {
-                    cols.push(cj);
-                    vals.push(-coef);
-                }
-            });
-            (d, -source(inp, prm, i, inp.kind[i] == Kind::Wall))
-        });
-        self.gather_rows(parts);
+        let bound = |r: usize| list.of(particle_of[r] as usize).len();
+        fill_rows(
+            &mut self.matrix,
+            &mut self.rhs,
+            nrows,
+            bound,
+            |r, cols, vals| {
+                let i = particle_of[r] as usize;
+                let rho_i = inp.rho[i];
+                let mut d = prm.alpha / dt2;
+                list.for_each_within(i, inp.pos, re, |j, _, _, w| {
+                    if inp.kind[j] == Kind::Dummy {
+                        return;
+                    }
+                    let b = super::beta(
+                        rho_i,
+                        inp.rho[j],
+                        prm.wall_fluid_density && inp.kind[i] == Kind::Wall,
+                        prm.wall_fluid_density && inp.kind[j] == Kind::Wall,
+                    );
+                    let coef = prm.c_lap * b * prm.laplacian.pair(w);
+                    d += coef;
+                    let cj = row_of[j];
+                    if cj != u32::MAX {
+                        cols.push(cj);
+                        vals.push(-coef);
+                    }
+                });
+                (d, -source(inp, prm, i, inp.kind[i] == Kind::Wall))
+            },
+        );
     }
 
     /// Numbers the rows: each owned particle with an unknown, in particle order
@@ -240,28 +285,6 @@ impl PpeSystem {
             if is_unknown(inp.kind[g], inp.surface[g]) {
                 self.row_of[g] = (nrows + g - n_owned) as u32;
             }
-        }
-    }
-
-    /// The matrix and right-hand side from the rows of consecutive chunks.
-    pub(crate) fn gather_rows(&mut self, parts: Vec<RowsChunk>) {
-        let m = &mut self.matrix;
-        m.row_ptr.clear();
-        m.row_ptr.push(0);
-        m.cols.clear();
-        m.vals.clear();
-        m.diag.clear();
-        self.rhs.clear();
-        let mut acc = 0usize;
-        for c in &parts {
-            for &k in &c.counts {
-                acc += k as usize;
-                m.row_ptr.push(acc);
-            }
-            m.cols.extend_from_slice(&c.cols);
-            m.vals.extend_from_slice(&c.vals);
-            m.diag.extend_from_slice(&c.diag);
-            self.rhs.extend_from_slice(&c.rhs);
         }
     }
 }

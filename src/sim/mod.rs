@@ -118,6 +118,11 @@ impl StepPhase {
 }
 
 impl<const D: usize> Simulation<D> {
+    /// BoomerAMG is the preconditioner (its memory enters the estimates).
+    pub(crate) fn amg(&self) -> bool {
+        self.case.pressure.preconditioner == crate::pressure::Preconditioner::Boomeramg
+    }
+
     /// Advances one step of length dt: the phases of `STEP` in turn. Collective.
     pub fn advance(&mut self, dt: f64, comm: &Comm) -> Result<(), SimError> {
         let mut timers = std::mem::take(&mut self.diag.timers);

@@ -378,15 +378,33 @@ impl CaseReport {
     }
 }
 
-/// Estimated bytes per particle of all solver arrays, given the neighbours per particle.
-pub fn bytes_per_particle<const D: usize>(neighbours: f64) -> f64 {
-    // The per-particle arrays of every run: partner_local, rho, mu, nd, div, surface, scratch.
-    let arrays = Particles::<D>::BYTES_PER_PARTICLE + 4 + 8 + 8 + 8 + 8 + 1 + 8 * D;
-    let list = 8.0 + 4.0 * neighbours;
+/// Estimated bytes per particle a rank holds at its peak, given the neighbours per
+/// particle, and whether BoomerAMG is the preconditioner (`amg`): the solver's arrays, the
+/// neighbour list (its buffers hold a row's candidates past its entries: 1.5x), the PPE
+/// matrix, the CG vectors, a snapshot's transient (the received records and the block
+/// unpacked from them) and BoomerAMG's own copy of the matrix and its hierarchy (about 20
+/// bytes per neighbour, measured). Checked against measured peaks by
+/// scripts/perf/memory_per_particle.py (docs/scaling.md, "Memory per particle").
+pub fn bytes_per_particle<const D: usize>(neighbours: f64, amg: bool) -> f64 {
+    // The per-particle arrays of every run: partner_local, rho, mu, nd, div, surface,
+    // scratch, scratch_dx and the search positions kept for checkpoints.
+    let arrays = Particles::<D>::BYTES_PER_PARTICLE + 4 + 8 + 8 + 8 + 8 + 1 + 3 * 8 * D;
+    let list = 8.0 + 1.5 * 4.0 * neighbours;
     let matrix = 8.0 + 12.0 * neighbours + 8.0 + 8.0 + 8.0 + 4.0;
     let cg = 5.0 * 8.0;
-    arrays as f64 + list + matrix + cg
+    let output = 8 * Particles::<D>::RECORD + Particles::<D>::BYTES_PER_PARTICLE;
+    let hypre = if amg {
+        AMG_BYTES_PER_NEIGHBOUR * neighbours
+    } else {
+        0.0
+    };
+    arrays as f64 + list + matrix + cg + output as f64 + hypre
 }
+
+/// BoomerAMG's memory per neighbour of a particle: the filtered matrix handed to hypre and
+/// the hierarchy built on it (the seed case at 1.1 mm, scripts/perf/memory_per_particle.py:
+/// 740 bytes per particle more than two_level_additive's at 37 neighbours).
+const AMG_BYTES_PER_NEIGHBOUR: f64 = 20.0;
 
 impl<const D: usize> Simulation<D> {
     /// Counts over all ranks. Collective.
@@ -406,7 +424,7 @@ impl<const D: usize> Simulation<D> {
             consts: self.state.consts,
             limits: self.limits_at(0.0),
             acceleration: self.case.time.acceleration,
-            memory_bytes: (bytes_per_particle::<D>(nb) * n as f64) as usize,
+            memory_bytes: (bytes_per_particle::<D>(nb, self.amg()) * n as f64) as usize,
             fluid_names: self
                 .case
                 .fluids

@@ -35,27 +35,33 @@ impl<const D: usize> Simulation<D> {
         let size = comm.size() as u64;
         let n_total = self.domain.total;
         let dest = |id: u64| ((id as u128 * size as u128) / n_total.max(1) as u128) as usize;
-        let mut order: Vec<usize> = (0..p.n_owned).collect();
-        order.sort_unstable_by_key(|&i| p.id[i]);
         let rec = Particles::<D>::RECORD;
         let w = rec + if extra.is_some() { D } else { 0 };
-        let mut counts = vec![0usize; comm.size()];
-        let mut send = Vec::with_capacity(order.len() * w);
-        // Ids sorted ascending means destinations ascending: records already grouped.
-        for &i in &order {
-            counts[dest(p.id[i])] += w;
-            p.pack(i, &mut send);
-            if let Some(e) = extra {
-                send.extend(e[i].iter().map(|x| x.to_bits()));
+        // Each stage's buffers are freed once the next holds their content: at the peak
+        // about two copies of the block are held, not four (docs/scaling.md).
+        let recv = {
+            let mut order: Vec<usize> = (0..p.n_owned).collect();
+            order.sort_unstable_by_key(|&i| p.id[i]);
+            let mut counts = vec![0usize; comm.size()];
+            let mut send = Vec::with_capacity(order.len() * w);
+            // Ids sorted ascending means destinations ascending: records already grouped.
+            for &i in &order {
+                counts[dest(p.id[i])] += w;
+                p.pack(i, &mut send);
+                if let Some(e) = extra {
+                    send.extend(e[i].iter().map(|x| x.to_bits()));
+                }
             }
-        }
-        let recv = comm.all_to_all_v(&send, &counts);
+            drop(order);
+            comm.all_to_all_v(&send, &counts)
+        };
         let mut block = Particles::<D>::default();
         let mut block_extra: Vec<f64> = Vec::new();
         for r in recv.chunks_exact(w) {
             block.unpack_all(&r[..rec]);
             block_extra.extend(r[rec..].iter().map(|&b| f64::from_bits(b)));
         }
+        drop(recv);
         let mut order: Vec<usize> = (0..block.len()).collect();
         order.sort_unstable_by_key(|&i| block.id[i]);
         // Rank r's block starts after the particles of the ranks below: ceil(r N / ranks)

@@ -298,7 +298,7 @@ impl<const D: usize> Simulation<D> {
             start_time,
             start_step,
             wall_per_simulated_second: if span > 0.0 { wall / span } else { 0.0 },
-            bytes_per_particle: super::report::bytes_per_particle::<D>(neighbours),
+            bytes_per_particle: super::report::bytes_per_particle::<D>(neighbours, self.amg()),
             particles: n,
             fluid_particles: nf,
             ranks: comm.size(),
