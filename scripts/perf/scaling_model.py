@@ -23,8 +23,10 @@ CG_BYTES = 8
 # (dt, domain-check agreement, migration count, two statistics, CG start pair).
 RED_PER_ITER = 4
 RED_PER_STEP = 8
-# Solver memory per particle (mpsflow check, 3D HCP, ~50 neighbours).
-BYTES_PER_PARTICLE = 700
+# Peak memory per particle, owned or ghost: the seed case with BoomerAMG (the choice of
+# `auto` at this size), measured by scripts/perf/memory_per_particle.py (docs/scaling.md,
+# "Memory per particle"); a snapshot's transient is within it.
+BYTES_PER_PARTICLE = 2325
 # HCP: volume per particle d_p^3 / sqrt(2); halo depth r_e = 2.1 d_p.
 SUPPORT = 2.1
 DENSITY = math.sqrt(2.0)  # particles per d_p^3
