@@ -386,20 +386,28 @@ fn last_pressure(out: &Path) -> HashMap<u64, f64> {
 /// of the largest one (measured: 2e-10 to 3e-10) and no particle has moved apart by more
 /// than 1e-9 m. The dam break has free-surface (Dirichlet) rows; the seed's closed tank is
 /// pure Neumann, where hypre's coarsest level is singular. Its iterations are at most a
-/// quarter of Jacobi's there (measured: 12.0 against 119.5).
+/// quarter of Jacobi's there (measured: 12.0 against 119.5). hypre's PCG in place of
+/// mpsflow's CG holds the same.
 #[test]
 fn boomeramg_on_two_ranks_agrees_with_one_rank_within_the_solver_tolerance() {
     let pre = "pressure.preconditioner=\"boomeramg\"";
-    for (case, name, dp) in [
-        ("dam_break_2d.toml", "amg_db2", None),
+    // The last: hypre's PCG around the hierarchy (`pressure.amg.krylov`), unfiltered.
+    let pcg = [
+        "particles.spacing=0.004",
+        "pressure.amg.filter=0",
+        "pressure.amg.krylov=\"hypre\"",
+    ];
+    for (case, name, sets) in [
+        ("dam_break_2d.toml", "amg_db2", &[][..]),
         (
             "bubble_water_oil.toml",
             "amg_bwo",
-            Some("particles.spacing=0.004"),
+            &["particles.spacing=0.004"][..],
         ),
+        ("bubble_water_oil.toml", "amg_pcg", &pcg[..]),
     ] {
         let mut extra = vec![pre];
-        extra.extend(dp);
+        extra.extend(sets);
         let (a, b) = run_pair(case, name, 2, 5, &extra);
         let (pa, pb) = (last_pressure(&a), last_pressure(&b));
         assert_eq!(pa.len(), pb.len());

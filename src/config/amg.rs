@@ -37,6 +37,20 @@ choice! {
     }
 }
 
+choice! {
+    /// The Krylov method around BoomerAMG (`pressure.amg.krylov`).
+    #[derive(Default)]
+    pub enum AmgKrylov {
+        /// mpsflow's CG (its stopping rule, its dot products, reproducible or not), one
+        /// V-cycle per iteration; the hierarchy may be built on the filtered matrix.
+        #[default]
+        Mpsflow = "mpsflow",
+        /// hypre's PCG (ParCSR, two-norm relative residual) on hypre's copy of the matrix:
+        /// that copy is the solver's operator, so it needs `filter = 0`.
+        Hypre = "hypre",
+    }
+}
+
 impl AmgSmoother {
     /// hypre's relax types on the way down and on the way up.
     pub fn hypre_relax_types(self) -> (i32, i32) {
@@ -90,6 +104,8 @@ pub struct AmgCfg {
     /// falls apart.
     #[serde(default = "default_filter")]
     pub filter: f64,
+    #[serde(default)]
+    pub krylov: AmgKrylov,
     /// hypre's own report on stdout: 0 none, 1 each setup's levels and complexities.
     #[serde(default)]
     pub print_level: u32,
@@ -123,6 +139,7 @@ impl Default for AmgCfg {
             rebuild_growth: default_rebuild_growth(),
             print_level: 0,
             filter: default_filter(),
+            krylov: AmgKrylov::default(),
         }
     }
 }
@@ -171,6 +188,16 @@ impl AmgCfg {
                 format!(
                     "must lie in [0, 0.2), got {} (the nearest neighbours' entries are about \
                      0.05 of the diagonal in 3D, 0.13 in 2D)",
+                    self.filter
+                ),
+            ));
+        }
+        if self.krylov == AmgKrylov::Hypre && self.filter != 0.0 {
+            return Err(inv(
+                "krylov",
+                format!(
+                    "= \"hypre\" iterates on hypre's copy of the matrix, which the filter ({}) \
+                     changes: set pressure.amg.filter = 0 with it",
                     self.filter
                 ),
             ));

@@ -66,7 +66,7 @@ pub mod surface_tension;
 pub mod time;
 pub mod walls;
 
-pub use amg::{AmgCfg, AmgCoarsening, AmgSmoother};
+pub use amg::{AmgCfg, AmgCoarsening, AmgKrylov, AmgSmoother};
 pub use collision::CollisionCfg;
 pub use domain::Domain;
 pub use fluid::{Fluid, GasKind, Interface};

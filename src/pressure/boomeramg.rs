@@ -19,11 +19,13 @@ use std::ptr;
 use std::time::Instant;
 
 use hypre_sys as h;
+
+mod pcg;
 use rayon::prelude::*;
 
 use super::cg::{solve_with, CgStats, CgWork, System};
 use crate::comm::Reduce;
-use crate::config::AmgCfg;
+use crate::config::{AmgCfg, AmgKrylov};
 use crate::error::SimError;
 
 /// hypre's ext+i interpolation (its interp type 6).
@@ -264,6 +266,14 @@ impl BoomerAmg {
             None => hier._setup_matrix.par(),
         };
         let setup_seconds = t0.elapsed().as_secs_f64();
+        if self.cfg.krylov == AmgKrylov::Hypre {
+            let mut st = pcg::solve(inp.raw, hier, par_a, sys, x, &self.rows, &mut refresh)?;
+            drop(current);
+            st.coarse_seconds = setup_seconds;
+            st.setups = (self.setups - setups_before) as u32;
+            self.note_iterations(st.iterations);
+            return Ok(st);
+        }
         let (bp, xp) = (hier.b.par()?, hier.x.par()?);
         let solver = hier.solver.0;
         let rows = &self.rows;
@@ -300,15 +310,21 @@ impl BoomerAmg {
         if let Some(e) = failure {
             return Err(e);
         }
+        self.note_iterations(st.iterations);
+        Ok(st)
+    }
+
+    /// Marks the hierarchy stale where a solve's `iterations` grew past `rebuild_growth`
+    /// times those of the first solve after its setup.
+    fn note_iterations(&mut self, iterations: usize) {
         if let Some(hr) = self.hier.as_mut() {
             if hr.iterations == 0 {
-                hr.iterations = st.iterations.max(1);
+                hr.iterations = iterations.max(1);
             }
             // rebuild_growth = 1: a new hierarchy at every step.
             let limit = self.cfg.rebuild_growth * hr.iterations as f64;
-            self.stale = self.cfg.rebuild_growth <= 1.0 || st.iterations as f64 > limit;
+            self.stale = self.cfg.rebuild_growth <= 1.0 || iterations as f64 > limit;
         }
-        Ok(st)
     }
 
     /// Builds the hierarchy on `matrix` (this step's) and the vectors of its layout.
