@@ -220,3 +220,26 @@ impl AmgCfg {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// hypre's PCG iterates on hypre's copy of the matrix: refused with a filter, which
+    /// changes that copy; accepted without.
+    #[test]
+    fn hypre_krylov_needs_an_unfiltered_matrix() {
+        let mut c = AmgCfg {
+            krylov: AmgKrylov::Hypre,
+            ..AmgCfg::default()
+        };
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("pressure.amg.krylov") && e.contains("filter = 0"),
+            "{e}"
+        );
+        c.filter = 0.0;
+        assert!(c.validate().is_ok());
+        assert!(AmgCfg::default().validate().is_ok());
+    }
+}
