@@ -83,7 +83,8 @@ impl Lattice {
 
     /// Calls `f` for each site of the closed box [lo, hi] (tolerance 1e-9 d_p) whose last
     /// lattice index is `layer`, first axis fastest: layer by layer, the order of
-    /// `sites_in_box`, without storing them.
+    /// `sites_in_box`, without storing them (the rows of `for_each_row_in_layer`, site by
+    /// site).
     pub fn for_each_site_in_layer<const D: usize>(
         self,
         dp: f64,
@@ -93,44 +94,11 @@ impl Lattice {
         layer: i64,
         mut f: impl FnMut(Vector<D>),
     ) {
-        let s = self.steps();
-        let tol = 1e-9 * dp;
-        let mut first = [0i64; D];
-        let mut last = [0i64; D];
-        for k in 0..D {
-            first[k] = ((lo[k] - origin[k]) / (s[k] * dp)).floor() as i64 - 2;
-            last[k] = ((hi[k] - origin[k]) / (s[k] * dp)).ceil() as i64 + 2;
-        }
-        first[D - 1] = layer;
-        last[D - 1] = layer;
-        let mut idx = first;
-        loop {
-            let x = self.site(&idx);
-            let mut p = Vector::<D>::zeros();
-            let mut inside = true;
-            for k in 0..D {
-                p[k] = origin[k] + x[k] * dp;
-                if p[k] < lo[k] - tol || p[k] > hi[k] + tol {
-                    inside = false;
-                }
+        self.for_each_row_in_layer::<D>(dp, origin, lo, hi, layer, |row| {
+            for i in row.first..=row.last {
+                f(row.site(i));
             }
-            if inside {
-                f(p);
-            }
-            // Odometer over the index box, first axis fastest.
-            let mut k = 0;
-            loop {
-                idx[k] += 1;
-                if idx[k] <= last[k] {
-                    break;
-                }
-                idx[k] = first[k];
-                k += 1;
-                if k == D {
-                    return;
-                }
-            }
-        }
+        });
     }
 }
 
