@@ -191,6 +191,18 @@ fn amg(case: &Case, particles: f64) -> bool {
     p.preconditioner == crate::pressure::Preconditioner::Boomeramg
 }
 
+/// The figure in kB of the line starting with `key` in the Linux file `path` (/proc/meminfo,
+/// /proc/self/status); None elsewhere.
+pub(crate) fn proc_kib(path: &str, key: &str) -> Option<f64> {
+    let text = std::fs::read_to_string(path).ok()?;
+    text.lines()
+        .find(|l| l.starts_with(key))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
 /// The memory a rank may use: `parallel.memory_per_rank`, else the node's available memory
 /// (MemAvailable of /proc/meminfo) over the ranks on this node (the launcher's local size, or
 /// all ranks); None where neither is known.
@@ -198,14 +210,7 @@ fn memory_limit(case: &Case, ranks: usize) -> Option<(f64, String)> {
     if let Some(g) = case.parallel.memory_per_rank {
         return Some((g * (1u64 << 30) as f64, "parallel.memory_per_rank".into()));
     }
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let kib: f64 = text
-        .lines()
-        .find(|l| l.starts_with("MemAvailable:"))?
-        .split_whitespace()
-        .nth(1)?
-        .parse()
-        .ok()?;
+    let kib = proc_kib("/proc/meminfo", "MemAvailable:")?;
     let local = [
         "OMPI_COMM_WORLD_LOCAL_SIZE",
         "MPI_LOCALNRANKS",

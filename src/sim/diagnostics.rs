@@ -51,13 +51,5 @@ impl Diagnostics {
 /// This process's peak resident memory so far [bytes]: VmHWM of /proc/self/status (Linux);
 /// None elsewhere.
 pub(crate) fn peak_resident_bytes() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/self/status").ok()?;
-    let kib: f64 = text
-        .lines()
-        .find(|l| l.starts_with("VmHWM:"))?
-        .split_whitespace()
-        .nth(1)?
-        .parse()
-        .ok()?;
-    Some(kib * 1024.0)
+    Some(crate::sizing::proc_kib("/proc/self/status", "VmHWM:")? * 1024.0)
 }
