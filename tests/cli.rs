@@ -502,6 +502,8 @@ fn blow_up_is_stopped_with_a_diagnosis_and_a_final_snapshot() {
     assert!(text.contains("fell below time.dt_min"), "{text}");
     // Without an acceleration limit the message names it as the remedy.
     assert!(text.contains("or set time.acceleration = 0.15"), "{text}");
+    // No gas: no word of the gas's remedy.
+    assert!(!text.contains("Where a gas sheds"), "{text}");
     let snaps = snapshots(&out);
     let last = snaps.last().unwrap();
     assert!(

@@ -197,6 +197,16 @@ impl<const D: usize> Simulation<D> {
                      largest acceleration, which holds flows where single interface particles \
                      are kicked)"
                 },
+                gas: if self.state.phases.gas.iter().any(|&g| g) && self.models.shifting.is_none() {
+                    // Hysing's 1:1000 bubble, whose skirt sheds gas particles
+                    // (docs/validation/stability.md).
+                    ". Where a gas sheds thin skirts or films at a high density ratio, \
+                     shifting.model = \"lind\" with physics.viscous_stress = \"full\" and \
+                     free-slip side walls (walls.slip) keep its particles in order \
+                     (docs/validation/stability.md)"
+                } else {
+                    ""
+                },
             });
         } else if 2.0 * dt > left {
             // Two equal steps to time.end, never a full one and a sliver: the PPE's
