@@ -115,7 +115,9 @@ fn default_aggressive_levels() -> u32 {
     1
 }
 fn default_interp_max_elements() -> u32 {
-    4
+    // 5, not 4: the tank's iterations grow +14% from 1e5 to 2e6 particles, not +26%, at
+    // the same cost (docs/performance.md, "Preconditioners and size").
+    5
 }
 fn default_sweeps() -> u32 {
     1
