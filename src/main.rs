@@ -250,7 +250,26 @@ fn launcher_size() -> usize {
 }
 
 /// Errors are printed once (by rank 0), as the chain of causes, and the process exits 1.
+/// Output piped into a reader that stops early (`mpsflow check CASE | head`) ends the
+/// process quietly with the shell's code for SIGPIPE, instead of a panic's backtrace.
+fn quiet_on_broken_pipe() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.starts_with("failed printing to std") && msg.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        default(info);
+    }));
+}
+
 fn main() {
+    quiet_on_broken_pipe();
     let code = match parse_args().and_then(|args| {
         let mut pool = rayon::ThreadPoolBuilder::new();
         if let Some(n) = args.threads {

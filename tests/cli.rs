@@ -200,6 +200,26 @@ fn check_prints_counts_and_limits() {
 }
 
 /// The output of `mpsflow check` on a case of cases/ with `--set`s; panics if it fails.
+/// Output into a pipe that is closed early (`mpsflow check CASE | head`) ends the process
+/// with SIGPIPE's exit code and no panic message.
+#[test]
+fn a_closed_output_pipe_ends_check_quietly() {
+    let mut child = std::process::Command::new(bin())
+        .args([
+            "check",
+            root().join("cases/dam_break_2d.toml").to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("mpsflow starts");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("mpsflow ends");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.code(), Some(141), "{stderr}");
+}
+
 fn check_output(case: &str, sets: &[&str]) -> String {
     let path = root().join("cases").join(case);
     let mut args = vec!["check", path.to_str().unwrap_or_default()];
