@@ -317,6 +317,9 @@ fn harmonic_wall_density_keeps_the_contact_line_at_rest_at_small_steps() {
                 "time.end=1",
                 "output.interval=0.001",
                 "physics.gravity=[0.0, 0.0, 0.0]",
+                // The bubble clear of the floor at this spacing (its centre 15 mm up in
+                // the case, 3 mm from the floor, under one particle).
+                "region.3.center=[0.04, 0.04, 0.03]",
                 &pd,
             ],
         );
