@@ -10,7 +10,9 @@ timeline and the paper's clock starts that much before its bubble leaves the cup
 usage: python3 scripts/validation/seed_geometry.py RUN:SURFACE[:INTERFACE] ... [--tol 0.02]
   SURFACE    the liquid surface [m] (the oil's in the water/oil case)
   INTERFACE  the water/oil interface [m]; the interface "starts to move" when A/A0 first
-             exceeds 1 + tol
+             exceeds 1 + tol. With it the time the water film around the bubble opens is
+             printed too (not a timed event of the paper's model: its experiment still shows
+             the film at 0.35 and 0.50 s)
 """
 import sys
 from pathlib import Path
@@ -57,6 +59,14 @@ for spec in args:
     else:
         events.append((f"top reaches the surface z = {surface} m", when(t, top, surface),
                        PAPER_ARRIVAL_OIL))
+    if len(levels) > 1 and "interface_oil_bubble" in s:
+        # The water film between the bubble and the oil: open once the bubble's gas
+        # touches the oil over a tenth of its interface with the water.
+        wb, ob = s["interface_water_bubble"], s["interface_oil_bubble"]
+        k = next((i for i in range(len(t)) if ob[i] > 0.1 * wb[i] > 0), None)
+        opened = f"t = {t[k]:.3f} s" if k is not None else "not by the run's end"
+        print(f"  the water film around the bubble opens (oil/bubble pairs > 0.1 x "
+              f"water/bubble): {opened} (the experiment still shows it at 0.35 and 0.50 s)")
     for name, tr, tp in events:
         if tr is None:
             print(f"  {name}: not by the run's end (paper {tp:.2f} s)")
