@@ -118,10 +118,10 @@ pub(crate) struct RowsChunk {
 
 /// Makes `matrix` and `rhs` of rows 0..nrows in parallel chunks of 1024 consecutive rows:
 /// `row(r, cols, vals)` appends row r's off-diagonal entries and returns its diagonal and
-/// right-hand side; `bound(r)` is at least their number. The chunks are made `WINDOW` at a
-/// time and copied into the matrix, then freed, so that beside the matrix only a window's
-/// entries are held; the matrix's arrays are reserved once at the bound (the pages past its
-/// entries are never touched).
+/// right-hand side; `bound(r)` is at least their number. The chunks are made a window at a
+/// time (an eighth of them, at most 64, at least one per thread) and copied into the matrix,
+/// then freed, so that beside the matrix only a window's entries are held; the matrix's
+/// arrays are reserved once at the bound (the pages past its entries are never touched).
 pub(crate) fn fill_rows<F>(
     matrix: &mut CsrMatrix,
     rhs: &mut Vec<f64>,
@@ -132,6 +132,8 @@ pub(crate) fn fill_rows<F>(
     F: Fn(usize, &mut Vec<u32>, &mut Vec<f64>) -> (f64, f64) + Sync,
 {
     const CHUNK: usize = 1024;
+    // At most 64 chunks a window, an eighth of the matrix where that leaves every thread a
+    // chunk: a small case's window is not a second copy of its matrix.
     const WINDOW: usize = 64;
     let chunk = |ch: usize| {
         let lo = ch * CHUNK;
@@ -167,9 +169,12 @@ pub(crate) fn fill_rows<F>(
     rhs.clear();
     rhs.reserve_exact(nrows);
     let chunks = nrows.div_ceil(CHUNK);
+    let window = (chunks / 8)
+        .max(rayon::current_num_threads())
+        .clamp(1, WINDOW);
     let mut acc = 0usize;
-    for w in (0..chunks).step_by(WINDOW) {
-        let parts: Vec<RowsChunk> = (w..(w + WINDOW).min(chunks))
+    for w in (0..chunks).step_by(window) {
+        let parts: Vec<RowsChunk> = (w..(w + window).min(chunks))
             .into_par_iter()
             .map(chunk)
             .collect();

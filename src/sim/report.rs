@@ -380,6 +380,7 @@ impl CaseReport {
 
 /// Estimated bytes per particle a rank holds at its peak, given the neighbours per
 /// particle, and whether BoomerAMG is the preconditioner (`amg`): the solver's arrays, the
+/// search's cells, the explicit forces' accelerations, the
 /// neighbour list (its buffers hold a row's candidates past its entries: 1.5x), the PPE
 /// matrix, the CG vectors, a snapshot's transient (the received records and the block
 /// unpacked from them) and BoomerAMG's own copy of the matrix and its hierarchy (about 20
@@ -390,6 +391,11 @@ pub fn bytes_per_particle<const D: usize>(neighbours: f64, amg: bool) -> f64 {
     // scratch, scratch_dx and the search positions kept for checkpoints.
     let arrays = Particles::<D>::BYTES_PER_PARTICLE + 4 + 8 + 8 + 8 + 8 + 1 + 3 * 8 * D;
     let list = 8.0 + 1.5 * 4.0 * neighbours;
+    // The search's cells: the coordinates in cell order, the order, each particle's cell,
+    // and the cells' starts and fill counts (about one cell of r_e / 8 along x per
+    // particle); and the explicit forces' accelerations.
+    let grid = 8 * D + 4 + 4 + 8;
+    let forces = 8 * D;
     let matrix = 8.0 + 12.0 * neighbours + 8.0 + 8.0 + 8.0 + 4.0;
     let cg = 5.0 * 8.0;
     let output = 8 * Particles::<D>::RECORD + Particles::<D>::BYTES_PER_PARTICLE;
@@ -398,7 +404,7 @@ pub fn bytes_per_particle<const D: usize>(neighbours: f64, amg: bool) -> f64 {
     } else {
         0.0
     };
-    arrays as f64 + list + matrix + cg + output as f64 + hypre
+    (arrays + grid + forces + output) as f64 + list + matrix + cg + hypre
 }
 
 /// BoomerAMG's memory per neighbour of a particle: the filtered matrix handed to hypre and
