@@ -249,7 +249,6 @@ fn launcher_size() -> usize {
         .unwrap_or(1)
 }
 
-/// Errors are printed once (by rank 0), as the chain of causes, and the process exits 1.
 /// Output piped into a reader that stops early (`mpsflow check CASE | head`) ends the
 /// process quietly with the shell's code for SIGPIPE, instead of a panic's backtrace.
 fn quiet_on_broken_pipe() {
@@ -268,6 +267,7 @@ fn quiet_on_broken_pipe() {
     }));
 }
 
+/// Errors are printed once (by rank 0), as the chain of causes, and the process exits 1.
 fn main() {
     quiet_on_broken_pipe();
     let code = match parse_args().and_then(|args| {

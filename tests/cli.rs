@@ -199,7 +199,6 @@ fn check_prints_counts_and_limits() {
     }
 }
 
-/// The output of `mpsflow check` on a case of cases/ with `--set`s; panics if it fails.
 /// Output into a pipe that is closed early (`mpsflow check CASE | head`) ends the process
 /// with SIGPIPE's exit code and no panic message.
 #[test]
@@ -220,6 +219,7 @@ fn a_closed_output_pipe_ends_check_quietly() {
     assert_eq!(out.status.code(), Some(141), "{stderr}");
 }
 
+/// The output of `mpsflow check` on a case of cases/ with `--set`s; panics if it fails.
 fn check_output(case: &str, sets: &[&str]) -> String {
     let path = root().join("cases").join(case);
     let mut args = vec!["check", path.to_str().unwrap_or_default()];
