@@ -322,8 +322,8 @@ fn a_case_too_big_for_memory_is_refused_before_building() {
     // Each rank builds its own slab alone: more ranks help at start-up too.
     assert!(
         text.contains(
-            "50.01 GiB to build the scene, 445.49 GiB to run), above the 16.00 GiB \
-             a rank may use (parallel.memory_per_rank). Run on at least 28 ranks"
+            "50.01 GiB to build the scene, 467.51 GiB to run), above the 16.00 GiB \
+             a rank may use (parallel.memory_per_rank). Run on at least 30 ranks"
         ),
         "{text}"
     );
@@ -348,7 +348,7 @@ fn a_case_too_big_for_memory_is_refused_before_building() {
     assert!(
         text.contains(
             "the report is not built by `check`: it builds the whole scene in one process, \
-             which would need about 445.49 GiB, above the 16.00 GiB it may use \
+             which would need about 467.51 GiB, above the 16.00 GiB it may use \
              (parallel.memory_per_rank); `run` builds each rank's slab alone"
         ) && text.ends_with("case is valid\n"),
         "{text}"
