@@ -32,6 +32,16 @@ def first_at_or_after(times, values, t):
     return values[min(bisect.bisect_left(times, t), len(times) - 1)]
 
 
+def first_crossing(times, values, level):
+    """First time `values` reaches `level`, interpolated between rows; None if never."""
+    for i in range(1, len(times)):
+        if values[i] >= level:
+            dv = values[i] - values[i - 1]
+            a = (level - values[i - 1]) / dv if dv != 0 else 0.0
+            return times[i - 1] + a * (times[i] - times[i - 1])
+    return None
+
+
 def dam_front(run):
     """(T, Z) of a dam-break run from its stats.csv (lists)."""
     dp = io.spacing(io.case(run))

@@ -18,20 +18,11 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
-from mpsflow_post import io  # noqa: E402
+from mpsflow_post import io, metrics  # noqa: E402
 
 PAPER_DEFORM = 0.20  # water/oil interface starts to deform [s]
 PAPER_ARRIVAL_WATER_OIL = 0.45  # bubble reaches the oil surface [s]
 PAPER_ARRIVAL_OIL = 0.20  # in the oils, the bubble reaches the surface [s]
-
-
-def when(t, y, level):
-    """First time y reaches level (interpolated), or None."""
-    for i in range(1, len(t)):
-        if y[i] >= level:
-            a = (level - y[i - 1]) / (y[i] - y[i - 1]) if y[i] != y[i - 1] else 0.0
-            return t[i - 1] + a * (t[i] - t[i - 1])
-    return None
 
 
 args = [a for a in sys.argv[1:] if not a.startswith("--")]
@@ -53,12 +44,12 @@ for spec in args:
         area = next(s[c] for c in s if c.startswith("area_ratio_") and "bubble" not in c
                     and "air" not in c)
         events.append((f"interface starts to move (A/A0 > {1 + tol:g})",
-                       when(t, area, 1.0 + tol), PAPER_DEFORM))
-        events.append((f"top reaches the oil surface z = {surface} m", when(t, top, surface),
-                       PAPER_ARRIVAL_WATER_OIL))
+                       metrics.first_crossing(t, area, 1.0 + tol), PAPER_DEFORM))
+        events.append((f"top reaches the oil surface z = {surface} m",
+                       metrics.first_crossing(t, top, surface), PAPER_ARRIVAL_WATER_OIL))
     else:
-        events.append((f"top reaches the surface z = {surface} m", when(t, top, surface),
-                       PAPER_ARRIVAL_OIL))
+        events.append((f"top reaches the surface z = {surface} m",
+                       metrics.first_crossing(t, top, surface), PAPER_ARRIVAL_OIL))
     if len(levels) > 1 and "interface_oil_bubble" in s:
         # The water film between the bubble and the oil: open once the bubble's gas
         # touches the oil over a tenth of its interface with the water.
