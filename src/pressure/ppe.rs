@@ -132,8 +132,7 @@ pub(crate) fn fill_rows<F>(
     F: Fn(usize, &mut Vec<u32>, &mut Vec<f64>) -> (f64, f64) + Sync,
 {
     const CHUNK: usize = 1024;
-    // At most 64 chunks a window, an eighth of the matrix where that leaves every thread a
-    // chunk: a small case's window is not a second copy of its matrix.
+    // The most chunks a window holds (see the doc comment for the eighth and the threads).
     const WINDOW: usize = 64;
     let chunk = |ch: usize| {
         let lo = ch * CHUNK;
