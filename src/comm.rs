@@ -182,6 +182,18 @@ impl Comm {
         }
     }
 
+    /// Every rank's value, in rank order, on every rank.
+    pub fn all_gather_u64(&self, v: u64) -> Vec<u64> {
+        match self.multi() {
+            Some(w) => {
+                let mut out = vec![0u64; self.size];
+                w.all_gather_into(&v, &mut out[..]);
+                out
+            }
+            None => vec![v],
+        }
+    }
+
     pub fn barrier(&self) {
         if let Some(w) = self.multi() {
             w.barrier();

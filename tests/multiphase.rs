@@ -1,5 +1,5 @@
 //! Multiphase: case validation of fluids and interfaces, the statistics of the seed cases,
-//! a closed gas/liquid box at rest, and the Laplace pressure of a static droplet.
+//! a closed gas/liquid box and an open tank's air at rest, and the Laplace pressure of a static droplet.
 //! Runs the release binary.
 
 mod common;
@@ -163,6 +163,45 @@ fn closed_gas_liquid_box_stays_at_rest_without_tension() {
     let s = read_stats(&out);
     let v = s["max_speed"].iter().fold(0.0f64, |a, &b| a.max(b));
     assert!(v < 0.05, "max speed {v}");
+}
+
+/// Water under a layer of air in a tank open at the top (tests/cases/open_gas_2d.toml): the
+/// air's top is its free surface (p = 0), the water's surface lies under the air. Measured
+/// over 0.4 s: no particle leaves, the air's top rises 1.5 d_p in the first 0.25 s as the
+/// lattice's surface settles and then holds within 0.15 d_p, and the largest speed is
+/// 0.048 m/s. Without the air's own free surface its top layer holds -1.6e3 Pa and flies
+/// off at 8 m/s within 6 ms (docs/notes/2026-12-24-open-tank-attempts.md).
+#[test]
+fn an_open_tanks_air_over_water_stays_at_rest() {
+    let out = out_dir("mp_open_rest");
+    let text = run_case("../tests/cases/open_gas_2d.toml", &out, &["time.end=0.4"]);
+    assert!(
+        text.contains("open faces: the gas of particles is open there"),
+        "{text}"
+    );
+    let s = read_stats(&out);
+    assert!(
+        s["particles"].iter().all(|&n| n == 897.0),
+        "no particle leaves"
+    );
+    let v = s["max_speed"].iter().fold(0.0f64, |a, &b| a.max(b));
+    assert!(v < 0.1, "max speed {v}");
+    let (t, top) = (&s["time"], &s["air_top"]);
+    let dp = 0.001;
+    let rise = top.iter().fold(0.0f64, |a, &b| a.max(b)) - top[0];
+    assert!(rise < 2.0 * dp, "the air's top rose {rise} m");
+    let late: Vec<f64> = (0..t.len())
+        .filter(|&k| t[k] >= 0.25)
+        .map(|k| top[k])
+        .collect();
+    let (lo, hi) = late
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+    assert!(
+        hi - lo < 0.5 * dp,
+        "the air's top moves {} m after 0.25 s",
+        hi - lo
+    );
 }
 
 /// The water thread in oil on a fully periodic box (cases/thread_water_oil_3d.toml) under

@@ -300,3 +300,60 @@ fn a_restart_keeps_the_acceleration_limit_of_its_step() {
     assert!(ok, "{text}");
     last_snapshot_equal(&full, &out);
 }
+
+#[test]
+fn gas_leaving_an_open_face_leaves_the_run_and_its_checkpoint_restarts_on_two_ranks() {
+    // Air falling up (gravity reversed) out of a tank open at the top: the gas that passes
+    // the open face leaves the run. A checkpoint written after some has left (ids with
+    // gaps, fewer particles than the case makes) restarts on two ranks and continues bit
+    // for bit as the uninterrupted one-rank run.
+    let case = "../tests/cases/open_air_2d.toml";
+    let sets = [
+        "time.end=0.06",
+        "output.checkpoint_interval=0.01",
+        "output.interval=0.01",
+    ];
+    let full = out_dir("restart_open_full");
+    let text = run_case(case, &full, &sets);
+    let s = read_stats(&full);
+    let n = &s["particles"];
+    let (first, last) = (n[0], *n.last().unwrap());
+    // 565 air particles at t = 0; the top (at 0.040 m) reaches the open face at 0.05 m
+    // after about 0.04 s.
+    assert_eq!(first, 565.0);
+    assert!(last < first - 10.0, "{first} -> {last}");
+    assert!(n.windows(2).all(|w| w[1] <= w[0]), "the count only falls");
+    let summary: toml::Table = std::fs::read_to_string(full.join("summary.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let vented = summary["vented_particles"].as_integer().unwrap() as f64;
+    assert_eq!(vented, first - last, "{summary}");
+    assert!(
+        text.contains("left through the open faces"),
+        "the summary says how much gas left: {text}"
+    );
+    let ck = checkpoints(&full);
+    let held = read_snapshot(&ck[0])
+        .kind
+        .iter()
+        .filter(|&&k| k == 0)
+        .count() as f64;
+    assert!(
+        held < first,
+        "the checkpoint holds {held} of {first} fluid particles"
+    );
+    let out = out_dir("restart_open_np2");
+    let (ok, text) = restart(2, case, &ck[0], &out, &sets);
+    assert!(ok, "{text}");
+    last_snapshot_equal(&full, &out);
+    let summary: toml::Table = std::fs::read_to_string(out.join("summary.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(
+        summary["vented_particles"].as_integer().map(|v| v as f64),
+        Some(vented),
+        "counted from t = 0 after the restart too: {summary}"
+    );
+}

@@ -68,7 +68,8 @@ pub(crate) struct StepDomain<'a> {
     pub(crate) halo: &'a Halo,
     pub(crate) list: &'a NeighborList,
     pub(crate) periodic: &'a Periodic,
-    /// Global particle count (the bound of the reproducible sums).
+    /// At least the global particle count: the bound of the reproducible sums (the scene's
+    /// count, fixed through a run even where gas leaves through an open face).
     pub(crate) total: u64,
 }
 

@@ -20,8 +20,12 @@ pub(crate) struct Domain<const D: usize> {
     pub(crate) slabs: Slabs,
     pub(crate) halo: Halo,
     pub(crate) periodic: Periodic,
-    /// Global particle count (fixed).
+    /// Global particle count: the scene's, less the gas that has left through an open face
+    /// (`SurfaceRule::vent`).
     pub(crate) total: u64,
+    /// One past the largest global id: the scene's particle count (ids of gas that has
+    /// left are not reused).
+    pub(crate) id_bound: u64,
     /// Halo depth of wall particles (deep enough for every dummy to see its partner) and
     /// of all others (r_e).
     pub(crate) depth_wall: f64,
@@ -50,7 +54,7 @@ impl<const D: usize> Domain<D> {
             halo: &self.halo,
             list: &self.list,
             periodic: &self.periodic,
-            total: self.total,
+            total: self.id_bound,
         }
     }
 
@@ -76,6 +80,11 @@ impl<const D: usize> Domain<D> {
         timers: &mut Timers,
     ) -> Result<(), SimError> {
         timers.time(Phase::Migration, || -> Result<(), SimError> {
+            if state.surface_rule.vent {
+                let out = self.outside(&state.p);
+                let gone = comm.sum_u64(state.remove_gas(&out));
+                self.total -= gone;
+            }
             let n_owned = state.p.n_owned;
             for x in &mut state.p.pos[..n_owned] {
                 self.periodic.wrap(x);
@@ -242,6 +251,23 @@ impl<const D: usize> Domain<D> {
             Err(SimError::SlabTooThin { .. }) => Ok(false),
             Err(e) => Err(e),
         }
+    }
+
+    /// Which owned particles lie beyond an open face (not walled, not periodic).
+    fn outside(&self, p: &Particles<D>) -> Vec<bool> {
+        let (lo, hi) = (&self.periodic.lo, &self.periodic.hi);
+        let open: Vec<(usize, bool)> = (0..D)
+            .filter(|&k| !self.periodic.axes[k])
+            .flat_map(|k| [(k, false), (k, true)])
+            .filter(|&(axis, high)| !self.faces.contains(&Face { axis, high }))
+            .collect();
+        p.pos[..p.n_owned]
+            .iter()
+            .map(|x| {
+                open.iter()
+                    .any(|&(k, high)| if high { x[k] > hi[k] } else { x[k] < lo[k] })
+            })
+            .collect()
     }
 
     /// Fluid particles may not leave through an open face nor pass behind the wall layers

@@ -28,6 +28,9 @@ pub struct CaseReport {
     pub laplacian: (LaplacianScheme, f64),
     /// A wall particle's number-density deficit pulls (`Simulation::wall_suction`).
     pub wall_suction: bool,
+    /// The gas of particles meets open faces (`SurfaceRule::vent`): its top is a free
+    /// surface and what passes an open face leaves the run.
+    pub gas_open: bool,
     /// The regions that reach beyond the domain (filled only inside it), as notes.
     pub clipped: Vec<String>,
     /// The CG's preconditioner as run, and how `auto` chose it.
@@ -193,6 +196,14 @@ impl CaseReport {
 
     /// What a wall's number-density deficit does and the walls' pair density.
     fn print_walls(&self, case: &Case) {
+        if self.gas_open {
+            println!(
+                "open faces: the gas of particles is open there (an open tank); its particles \
+                 short of neighbours (pressure.surface_beta N0) with them to one side are its \
+                 free surface (p = 0), the liquids beside the gas are not judged, and gas that \
+                 passes an open face leaves the run (the summary counts it)"
+            );
+        }
         if !case.walls.faces.is_empty() {
             println!(
                 "walls: {}",
@@ -518,6 +529,7 @@ impl<const D: usize> Simulation<D> {
                     })
                 }),
             wall_suction: self.wall_suction(),
+            gas_open: self.state.surface_rule.vent,
             clipped: clipped_regions(&self.case),
         }
     }

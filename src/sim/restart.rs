@@ -11,9 +11,22 @@ use crate::Vector;
 
 /// This rank's share of a checkpoint's rows (rows lo.. hold ids lo..; `chunk` rows a rank).
 struct RowShare {
-    lo: usize,
-    chunk: usize,
+    /// The first id of each rank's share (u64::MAX for an empty share, which come last):
+    /// ids are ascending over the shares, with gaps where gas was vented.
+    firsts: Vec<u64>,
     rows: crate::checkpoint::Rows,
+}
+
+impl RowShare {
+    /// The rank whose share would hold `id`.
+    fn owner(&self, id: u64) -> usize {
+        self.firsts.partition_point(|&f| f <= id).saturating_sub(1)
+    }
+
+    /// The row of `id` in this rank's share.
+    fn row(&self, id: u64) -> Option<usize> {
+        self.rows.id.binary_search(&id).ok()
+    }
 }
 
 impl<const D: usize> Simulation<D> {
@@ -33,7 +46,7 @@ impl<const D: usize> Simulation<D> {
     ) -> (SnapshotData, Vec<f64>) {
         let p = &self.state.p;
         let size = comm.size() as u64;
-        let n_total = self.domain.total;
+        let n_total = self.domain.id_bound;
         let dest = |id: u64| ((id as u128 * size as u128) / n_total.max(1) as u128) as usize;
         let rec = Particles::<D>::RECORD;
         let w = rec + if extra.is_some() { D } else { 0 };
@@ -152,10 +165,17 @@ impl<const D: usize> Simulation<D> {
     /// ranks. Collective.
     pub fn restore(&mut self, ck: &Checkpoint, comm: &Comm) -> Result<(), SimError> {
         let fail = |msg: String| ck.error(msg);
-        if ck.dim != D || ck.total as u64 != self.domain.total {
+        // Fewer particles than the case makes: gas vented before the checkpoint (each
+        // missing particle is then checked to be gas, `restore_pass`).
+        let vents = self.state.surface_rule.vent;
+        let n = ck.total as u64;
+        if ck.dim != D || n > self.domain.total || (n < self.domain.total && !vents) {
             return Err(fail(format!(
-                "it holds {} particles in {}D, this case makes {} in {D}D: restart with the case the checkpoint was written from",
-                ck.total, ck.dim, self.domain.total
+                "it holds {} particles in {}D, this case makes {} in {D}D{}: restart with the case the checkpoint was written from",
+                ck.total,
+                ck.dim,
+                self.domain.total,
+                if vents { "" } else { " and vents no gas" }
             )));
         }
         if ck.area0.len() != self.diag.area0.len() {
@@ -178,12 +198,21 @@ impl<const D: usize> Simulation<D> {
             )));
         }
         // This rank's share of the rows, read once; the passes fetch rows from the shares.
-        let (lo, hi, chunk) = crate::checkpoint::share_of(comm.rank(), comm.size(), ck.total);
+        let (lo, hi, _) = crate::checkpoint::share_of(comm.rank(), comm.size(), ck.total);
         let rows = agree(comm, ck.read_rows(lo, hi))?;
-        let share = RowShare { lo, chunk, rows };
-        // Pass 1: the state at the last search.
+        let firsts = comm.all_gather_u64(rows.id.first().copied().unwrap_or(u64::MAX));
+        let share = RowShare { firsts, rows };
+        // Pass 1: the state at the last search; the vented gas leaves.
+        self.state.surface.iter_mut().for_each(|s| *s = false);
         let r = self.restore_pass(ck, &share, comm, true);
         agree(comm, r)?;
+        let gone = self.domain.total - n;
+        self.domain.total = n;
+        if gone > 0 && comm.sum_u64(self.state.remove_gas(&self.state.surface.clone())) != gone {
+            return Err(fail(format!(
+                "{gone} particles are missing from it, not all of them vented gas: restart with the case the checkpoint was written from"
+            )));
+        }
         self.domain.exchange(comm, &mut self.state.p)?;
         self.relayout(comm)?;
         if comm.size() > 1 && self.rebalance_now(comm)? {
@@ -227,7 +256,7 @@ impl<const D: usize> Simulation<D> {
         let n_owned = self.state.p.n_owned;
         let size = comm.size();
         // Requests, grouped by the rank whose share holds the id.
-        let dest = |id: u64| ((id as usize) / share.chunk).min(size - 1);
+        let dest = |id: u64| share.owner(id).min(size - 1);
         let mut order: Vec<usize> = (0..n_owned).collect();
         order.sort_by_key(|&i| dest(self.state.p.id[i]));
         let mut counts = vec![0usize; size];
@@ -241,11 +270,10 @@ impl<const D: usize> Simulation<D> {
         let rows = &share.rows;
         let mut reply = Vec::with_capacity(asked.len() * width);
         for &id in &asked {
-            let k = (id as usize).wrapping_sub(share.lo);
-            if k >= rows.id.len() || rows.id[k] != id {
+            let Some(k) = share.row(id) else {
                 reply.extend(std::iter::repeat_n(0.0, width));
                 continue;
-            }
+            };
             reply.push(1.0);
             if first {
                 reply.extend_from_slice(&rows.search_position[k * D..(k + 1) * D]);
@@ -266,6 +294,10 @@ impl<const D: usize> Simulation<D> {
             let r = &got[n * width..(n + 1) * width];
             if r[0] != 1.0 {
                 missing += 1;
+                if first {
+                    // Vented before the checkpoint, if gas (`State::vent_missing`).
+                    self.state.surface[i] = true;
+                }
                 continue;
             }
             if first {
@@ -289,7 +321,7 @@ impl<const D: usize> Simulation<D> {
                 "particle id {id} has another fluid or kind in this case: restart with the case the checkpoint was written from"
             )));
         }
-        if missing > 0 {
+        if missing > 0 && !(first && self.domain.total > ck.total as u64) {
             return Err(fail(format!(
                 "{missing} of this rank's {n_owned} particles are not in it"
             )));

@@ -48,11 +48,18 @@ impl<const D: usize> Simulation<D> {
         let phases = Phases::from_case(&case);
         let (particles, domain) = distribute(&case, scene)?;
         let n = particles.len();
+        // Liquids (and walls) are judged where no gas of particles fills the domain's void;
+        // a gas of particles that meets an open face has its own free surface there
+        // (`vent`: the top of an open tank's air, which leaves through that face).
+        let any_gas = phases.gas.iter().any(|&g| g);
         let judge = match case.pressure.free_surface {
             FreeSurface::On => true,
             FreeSurface::Off => false,
-            FreeSurface::Auto => !(domain.closed_domain && phases.gas.iter().any(|&g| g)),
+            FreeSurface::Auto => !(domain.closed_domain && any_gas),
         };
+        let liquids = case.pressure.free_surface == FreeSurface::On || (judge && !any_gas);
+        let vent =
+            case.pressure.free_surface != FreeSurface::Off && any_gas && !domain.closed_domain;
         let domain = Domain {
             skip_dry_walls: judge && case.walls.surface == WallSurface::FluidSide,
             ..domain
@@ -87,6 +94,8 @@ impl<const D: usize> Simulation<D> {
                 beta: case.pressure.surface_beta,
                 density: case.pressure.surface_density,
                 fluid_side: case.walls.surface == WallSurface::FluidSide,
+                vent,
+                liquids,
             },
             wall_rule: case.walls.pair_density,
         };
@@ -165,6 +174,7 @@ fn distribute<const D: usize>(
         halo: Halo::default(),
         periodic,
         total,
+        id_bound: total,
         depth_wall,
         depth,
         rebalances: 0,

@@ -42,6 +42,12 @@ pub(crate) struct State<const D: usize> {
     pub(crate) wall_rule: WallPairDensity,
 }
 
+/// A particle short of neighbours is open to the void when the weighted mean direction of
+/// its neighbours is longer than this (`State::judge_free_surface`): measured at 4 mm in the
+/// seed's water case, at most 0.13 for the gas inside a rising bubble, at least 0.34 for the
+/// liquid's flat free surface.
+const OPEN_SIDE: f64 = 0.25;
+
 /// How phase 8 judges the free surface (`pressure.free_surface`, `pressure.surface_beta`,
 /// `pressure.surface_density`, `walls.surface`).
 #[derive(Debug, Clone, Copy)]
@@ -54,6 +60,12 @@ pub(crate) struct SurfaceRule {
     pub(crate) density: f64,
     /// Walls are judged by the fluid side of their neighbourhood.
     pub(crate) fluid_side: bool,
+    /// Gas open to the void (or liquid beside it) is on the free surface (p = 0), and the
+    /// gas leaves the run at the next migration (`State::vent`).
+    pub(crate) vent: bool,
+    /// Liquid particles are judged (not with a gas of particles unless
+    /// `pressure.free_surface = "on"`: the gas fills the void beside them).
+    pub(crate) liquids: bool,
 }
 
 /// Sets `out[i] = f(i)` for each i of `out`, in parallel (the owned particles' loop).
@@ -121,6 +133,26 @@ impl<const D: usize> State<D> {
             surface: &self.surface,
             scratch: &mut self.scratch,
         }
+    }
+
+    /// Removes the owned gas particles flagged in `gone` (those beyond an open face, or
+    /// absent from a checkpoint) and drops the ghosts; returns how many left. Before a
+    /// migration only: the ghosts are rebuilt after it.
+    pub(crate) fn remove_gas(&mut self, gone: &[bool]) -> u64 {
+        let gas = &self.phases.gas;
+        let (kind, fluid) = (&self.p.kind, &self.p.fluid);
+        let keep: Vec<bool> = (0..self.p.n_owned)
+            .map(|i| !(gone[i] && kind[i] == Kind::Fluid && gas[fluid[i] as usize]))
+            .collect();
+        let gone = keep.iter().filter(|&&k| !k).count() as u64;
+        if gone > 0 {
+            self.p.truncate_to_owned();
+            self.p.retain_owned(&keep);
+            // No flag may outlive the particles it was judged on.
+            self.surface.clear();
+            self.surface.resize(self.p.len(), false);
+        }
+        gone
     }
 
     /// Sizes the per-particle fields for owned + ghost particles after a new ghost layer:
@@ -203,13 +235,17 @@ impl<const D: usize> State<D> {
             // Neither a gas particle nor a particle with a gas neighbour is a free-surface
             // (Dirichlet) particle: gas particles cluster and thin out inside a bubble, and
             // a Dirichlet p = 0 in or next to the gas collapses the bubble's pressure. The
-            // free surface is that of a liquid (or wall) facing void.
+            // free surface is that of a liquid (or wall) facing void. The exception is the
+            // top of a gas of particles open to the void (an open tank's air, `vent`): short
+            // of neighbours (beta N0) with them all to one side. It is at p = 0, and the gas
+            // that passes the open face leaves the run at the next migration.
             let (gas, fluid) = (&self.phases.gas, &self.p.fluid);
             let any_gas = gas.iter().any(|&g| g);
             let rule = self.surface_rule;
             let beta_n0 = rule.beta * self.consts.count0 as f64;
             let beta_nd = rule.density * self.consts.n0;
             let (beta, count0) = (rule.beta, self.consts.count0 as f64);
+            let open_gas = rule.vent && any_gas;
             self.nd[..n_owned]
                 .par_iter_mut()
                 .zip(self.div[..n_owned].par_iter_mut())
@@ -223,6 +259,9 @@ impl<const D: usize> State<D> {
                     let mut d = 0.0;
                     let mut near_gas = false;
                     let mut solid = 0u32;
+                    // The weighted mean direction of the neighbours: near 0 inside a
+                    // fluid, even a bubble's thinned gas; about 0.35 at a flat free surface.
+                    let mut toward = Vector::<D>::zeros();
                     list.for_each_within(i, pos, re, |j, rij, r2, w| {
                         nn += w;
                         cc += 1;
@@ -231,13 +270,24 @@ impl<const D: usize> State<D> {
                         if any_gas && kind[j] == Kind::Fluid {
                             near_gas |= gas[fluid[j] as usize];
                         }
+                        if open_gas {
+                            toward += rij * (w / r2.sqrt());
+                        }
                     });
                     *n = nn;
                     *dv = d * c_grad;
                     let is_gas = kind[i] == Kind::Fluid && gas[fluid[i] as usize];
+                    if is_gas {
+                        // Gas open to the void: short of neighbours and all of them to
+                        // one side (the top of an open tank's air).
+                        *s = open_gas
+                            && (cc as f64) < beta_n0
+                            && (cc < 2 || toward.norm() > OPEN_SIDE * nn);
+                        return;
+                    }
                     *s = rule.judge
                         && kind[i] != Kind::Dummy
-                        && !is_gas
+                        && (rule.liquids || kind[i] != Kind::Fluid)
                         && !near_gas
                         && if rule.fluid_side && kind[i] == Kind::Wall {
                             // The fluid side of the neighbourhood against its share of N0.

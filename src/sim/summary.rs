@@ -23,6 +23,9 @@ pub struct Summary {
     pub bytes_per_particle: f64,
     pub particles: usize,
     pub fluid_particles: usize,
+    /// Gas particles that have left through an open face since the start (t = 0, not this
+    /// run's restart): the scene made `particles` + this many.
+    pub vented_particles: u64,
     pub ranks: usize,
     pub threads: usize,
     pub cg_mean_iterations: f64,
@@ -99,6 +102,12 @@ impl Summary {
             "particles {} ({} fluid), {:.1} neighbours per particle",
             self.particles, self.fluid_particles, self.neighbours_per_particle
         );
+        if self.vented_particles > 0 {
+            println!(
+                "gas particles that left through the open faces since t = 0: {}",
+                self.vented_particles
+            );
+        }
         println!(
             "CG iterations: mean {:.1}, max {}; matrix-vector product {:.2} GB/s",
             self.cg_mean_iterations, self.cg_max_iterations, self.cg_matvec_gbytes_per_s
@@ -301,6 +310,7 @@ impl<const D: usize> Simulation<D> {
             bytes_per_particle: super::report::bytes_per_particle::<D>(neighbours, self.amg()),
             particles: n,
             fluid_particles: nf,
+            vented_particles: self.domain.id_bound - self.domain.total,
             ranks: comm.size(),
             threads: rayon::current_num_threads(),
             cg_mean_iterations: self.diag.cg_iter_sum as f64 / steps,
