@@ -204,6 +204,30 @@ fn an_open_tanks_air_over_water_stays_at_rest() {
     );
 }
 
+/// A bubble deep in water whose surface is open to void (no air above, the top open): the
+/// water's surface is a free surface, judged as without the gas. Measured: at least 37
+/// surface particles at every step after the first, 0.60 m/s at most over 0.05 s. Had the
+/// gas switched the liquids' judgement off (as a first version of the open tank did), no
+/// particle would be on it and the run blew up at t = 0.040 s.
+#[test]
+fn an_open_water_surface_over_a_bubble_is_a_free_surface() {
+    let out = out_dir("mp_open_bubble");
+    run_case(
+        "../tests/cases/open_gas_2d.toml",
+        &out,
+        &[
+            "time.end=0.05",
+            "region=[{fluid = \"water\", shape = \"box\", lo = [0.0, 0.0], hi = [0.02, 0.03]}, \
+             {fluid = \"air\", shape = \"sphere\", center = [0.01, 0.01], radius = 0.003}]",
+        ],
+    );
+    let s = read_stats(&out);
+    let n = &s["surface_particles"];
+    assert!(n[1..].iter().all(|&k| k >= 20.0), "surface particles {n:?}");
+    let v = s["max_speed"].iter().fold(0.0f64, |a, &b| a.max(b));
+    assert!(v < 2.0, "max speed {v}");
+}
+
 /// The water thread in oil on a fully periodic box (cases/thread_water_oil_3d.toml) under
 /// the solver's own limits: at dt_max = 1e-3 s (below the capillary limit, 1.59e-3 s) it
 /// blew up at step 44 in issue 27. Past that step it must hold at the speed of its spurious

@@ -80,10 +80,18 @@ impl<const D: usize> Domain<D> {
         timers: &mut Timers,
     ) -> Result<(), SimError> {
         timers.time(Phase::Migration, || -> Result<(), SimError> {
+            // Gas beyond an open face leaves; the work of those that stay, from the
+            // neighbour list of the old order, for a re-cut at this step.
+            let mut work = None;
             if state.surface_rule.vent {
                 let out = self.outside(&state.p);
-                let gone = comm.sum_u64(state.remove_gas(&out));
-                self.total -= gone;
+                let keep = state.remove_gas(&out);
+                let gone = keep.iter().filter(|&&k| !k).count() as u64;
+                if gone > 0 {
+                    let kept = (0..keep.len()).filter(|&i| keep[i]);
+                    work = Some(kept.map(|i| self.work(i)).collect::<Vec<f64>>());
+                }
+                self.total -= comm.sum_u64(gone);
             }
             let n_owned = state.p.n_owned;
             for x in &mut state.p.pos[..n_owned] {
@@ -92,7 +100,8 @@ impl<const D: usize> Domain<D> {
             let r = self.check(&state.p, state.re, clock);
             agree(comm, r)?;
             if comm.size() > 1 && (clock.step + 1).is_multiple_of(parallel.rebalance_interval) {
-                self.rebalance(comm, &state.p, parallel.rebalance_threshold, false)?;
+                let th = parallel.rebalance_threshold;
+                self.rebalance(comm, &state.p, th, false, work.as_deref())?;
             }
             self.exchange(comm, &mut state.p)
         })
@@ -221,18 +230,27 @@ impl<const D: usize> Domain<D> {
         (0..n_owned).map(|i| self.work(i)).sum()
     }
 
+    /// Owned particle i's work: `work[i]` where given (the owned particles were compacted
+    /// since the last search), else from the neighbour list.
+    fn work_of(&self, work: Option<&[f64]>, i: usize) -> f64 {
+        work.map_or_else(|| self.work(i), |w| w[i])
+    }
+
     /// Re-cuts the slabs when the load imbalance max/mean exceeds the threshold; the next
     /// migration moves the particles. Collective.
     /// With `always`, re-cuts whatever the imbalance. Returns whether the cuts moved.
+    /// `work`: each owned particle's work where the owned particles no longer match the
+    /// neighbour list (gas removed at this migration).
     pub(crate) fn rebalance(
         &mut self,
         comm: &Comm,
         p: &Particles<D>,
         threshold: f64,
         always: bool,
+        work: Option<&[f64]>,
     ) -> Result<bool, SimError> {
         let n = p.n_owned;
-        let load = self.load(n);
+        let load: f64 = (0..n).map(|i| self.work_of(work, i)).sum();
         let [max] = comm.max_n([load]);
         let mean = comm.sum(load) / comm.size() as f64;
         if mean <= 0.0 || (!always && max / mean <= threshold) {
@@ -242,7 +260,7 @@ impl<const D: usize> Domain<D> {
         // Cuts that would make a slab thinner than the halo (the load piled into a few
         // slabs) are not taken: the old ones stay, and the imbalance with them. The outcome
         // is the same on every rank (it comes from the global histogram).
-        match Slabs::balanced(comm, &zs, |i| self.work(i), self.depth_wall) {
+        match Slabs::balanced(comm, &zs, |i| self.work_of(work, i), self.depth_wall) {
             Ok(slabs) => {
                 self.slabs = slabs;
                 self.rebalances += 1;

@@ -248,7 +248,8 @@ impl<const D: usize> Simulation<D> {
     /// whether they moved. Collective.
     fn rebalance_now(&mut self, comm: &Comm) -> Result<bool, SimError> {
         let threshold = self.case.parallel.rebalance_threshold;
-        self.domain.rebalance(comm, &self.state.p, threshold, true)
+        self.domain
+            .rebalance(comm, &self.state.p, threshold, true, None)
     }
 }
 

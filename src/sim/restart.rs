@@ -170,12 +170,14 @@ impl<const D: usize> Simulation<D> {
         let vents = self.state.surface_rule.vent;
         let n = ck.total as u64;
         if ck.dim != D || n > self.domain.total || (n < self.domain.total && !vents) {
+            let why = if ck.dim == D && n < self.domain.total {
+                " (fewer, and no gas of this case meets an open face to have left)"
+            } else {
+                ""
+            };
             return Err(fail(format!(
-                "it holds {} particles in {}D, this case makes {} in {D}D{}: restart with the case the checkpoint was written from",
-                ck.total,
-                ck.dim,
-                self.domain.total,
-                if vents { "" } else { " and vents no gas" }
+                "it holds {} particles in {}D, this case makes {} in {D}D{why}: restart with the case the checkpoint was written from",
+                ck.total, ck.dim, self.domain.total,
             )));
         }
         if ck.area0.len() != self.diag.area0.len() {
@@ -208,7 +210,13 @@ impl<const D: usize> Simulation<D> {
         agree(comm, r)?;
         let gone = self.domain.total - n;
         self.domain.total = n;
-        if gone > 0 && comm.sum_u64(self.state.remove_gas(&self.state.surface.clone())) != gone {
+        let mine = if gone > 0 {
+            let keep = self.state.remove_gas(&self.state.surface.clone());
+            keep.iter().filter(|&&k| !k).count() as u64
+        } else {
+            0
+        };
+        if comm.sum_u64(mine) != gone {
             return Err(fail(format!(
                 "{gone} particles are missing from it, not all of them vented gas: restart with the case the checkpoint was written from"
             )));
@@ -295,7 +303,8 @@ impl<const D: usize> Simulation<D> {
             if r[0] != 1.0 {
                 missing += 1;
                 if first {
-                    // Vented before the checkpoint, if gas (`State::vent_missing`).
+                    // Left through an open face before the checkpoint, if gas (checked by
+                    // `restore`).
                     self.state.surface[i] = true;
                 }
                 continue;

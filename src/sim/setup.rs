@@ -48,16 +48,16 @@ impl<const D: usize> Simulation<D> {
         let phases = Phases::from_case(&case);
         let (particles, domain) = distribute(&case, scene)?;
         let n = particles.len();
-        // Liquids (and walls) are judged where no gas of particles fills the domain's void;
-        // a gas of particles that meets an open face has its own free surface there
-        // (`vent`: the top of an open tank's air, which leaves through that face).
+        // Liquids (and walls) are judged unless a gas of particles fills a closed domain
+        // (never beside gas, `State::judge_free_surface`); a gas of particles that meets
+        // an open face has its own free surface there (`vent`: the top of an open tank's
+        // air, which leaves through that face).
         let any_gas = phases.gas.iter().any(|&g| g);
         let judge = match case.pressure.free_surface {
             FreeSurface::On => true,
             FreeSurface::Off => false,
             FreeSurface::Auto => !(domain.closed_domain && any_gas),
         };
-        let liquids = case.pressure.free_surface == FreeSurface::On || (judge && !any_gas);
         let vent =
             case.pressure.free_surface != FreeSurface::Off && any_gas && !domain.closed_domain;
         let domain = Domain {
@@ -95,7 +95,6 @@ impl<const D: usize> Simulation<D> {
                 density: case.pressure.surface_density,
                 fluid_side: case.walls.surface == WallSurface::FluidSide,
                 vent,
-                liquids,
             },
             wall_rule: case.walls.pair_density,
         };

@@ -60,12 +60,10 @@ pub(crate) struct SurfaceRule {
     pub(crate) density: f64,
     /// Walls are judged by the fluid side of their neighbourhood.
     pub(crate) fluid_side: bool,
-    /// Gas open to the void (or liquid beside it) is on the free surface (p = 0), and the
-    /// gas leaves the run at the next migration (`State::vent`).
+    /// A gas of particles meets an open face: gas short of neighbours with them to one
+    /// side is on the free surface (p = 0), and gas beyond the face leaves the run at the
+    /// next migration (`Domain::migrate`).
     pub(crate) vent: bool,
-    /// Liquid particles are judged (not with a gas of particles unless
-    /// `pressure.free_surface = "on"`: the gas fills the void beside them).
-    pub(crate) liquids: bool,
 }
 
 /// Sets `out[i] = f(i)` for each i of `out`, in parallel (the owned particles' loop).
@@ -136,23 +134,23 @@ impl<const D: usize> State<D> {
     }
 
     /// Removes the owned gas particles flagged in `gone` (those beyond an open face, or
-    /// absent from a checkpoint) and drops the ghosts; returns how many left. Before a
-    /// migration only: the ghosts are rebuilt after it.
-    pub(crate) fn remove_gas(&mut self, gone: &[bool]) -> u64 {
+    /// absent from a checkpoint) and drops the ghosts; returns which owned particles were
+    /// kept (in the order before). Before a migration only: the ghosts and the neighbour
+    /// list are rebuilt after it.
+    pub(crate) fn remove_gas(&mut self, gone: &[bool]) -> Vec<bool> {
         let gas = &self.phases.gas;
         let (kind, fluid) = (&self.p.kind, &self.p.fluid);
         let keep: Vec<bool> = (0..self.p.n_owned)
             .map(|i| !(gone[i] && kind[i] == Kind::Fluid && gas[fluid[i] as usize]))
             .collect();
-        let gone = keep.iter().filter(|&&k| !k).count() as u64;
-        if gone > 0 {
+        if keep.iter().any(|&k| !k) {
             self.p.truncate_to_owned();
             self.p.retain_owned(&keep);
             // No flag may outlive the particles it was judged on.
             self.surface.clear();
             self.surface.resize(self.p.len(), false);
         }
-        gone
+        keep
     }
 
     /// Sizes the per-particle fields for owned + ghost particles after a new ghost layer:
@@ -287,7 +285,6 @@ impl<const D: usize> State<D> {
                     }
                     *s = rule.judge
                         && kind[i] != Kind::Dummy
-                        && (rule.liquids || kind[i] != Kind::Fluid)
                         && !near_gas
                         && if rule.fluid_side && kind[i] == Kind::Wall {
                             // The fluid side of the neighbourhood against its share of N0.
