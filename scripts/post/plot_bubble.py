@@ -3,6 +3,8 @@ width D_x and height D_z and their ratio, the liquids' maximum heights and the i
 area ratios A/A0 (seed Figs. 6, 8, 10, 12).
 
 usage: python3 scripts/post/plot_bubble.py RUN_DIR [RUN_DIR ...] [--gas bubble] [--png OUT.png]
+                                          [--areas water_oil,oil_air]
+  --areas   the fluid pairs whose A/A0 is drawn (default: every pair but the gas's own)
 """
 import argparse
 import math
@@ -18,7 +20,9 @@ def main():
     ap.add_argument("runs", nargs="+")
     ap.add_argument("--gas", default="bubble")
     ap.add_argument("--png", default="")
+    ap.add_argument("--areas", default="")
     a = ap.parse_args()
+    only = [p for p in a.areas.split(",") if p]
     plt = plots.pyplot()
     fig, ax = plt.subplots(1, 4, figsize=(15, 3.6))
     for run in a.runs:
@@ -37,7 +41,9 @@ def main():
         ax[2].plot(t, [w / h if h > 0 else math.nan for w, h in zip(s[f"{g}_width"], s[f"{g}_height"])], label=lab)
         for k in s:
             if k.startswith("area_ratio_") and not all(math.isnan(v) for v in s[k]):
-                if g in k and k.endswith(("_air", f"_{g}")) and "water_oil" not in k:
+                if only and k[11:] not in only:
+                    continue
+                if not only and g in k and k.endswith(("_air", f"_{g}")) and "water_oil" not in k:
                     continue
                 ax[3].plot(t, s[k], label=f"{lab}: {k[11:]}")
     ax[0].set_ylabel("height [m]")
