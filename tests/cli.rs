@@ -524,6 +524,7 @@ fn blow_up_is_stopped_with_a_diagnosis_and_a_final_snapshot() {
     assert!(text.contains("or set time.acceleration = 0.15"), "{text}");
     // No gas: no word of the gas's remedy.
     assert!(!text.contains("Where a gas sheds"), "{text}");
+    assert!(!text.contains("This tank is open"), "{text}");
     let snaps = snapshots(&out);
     let last = snaps.last().unwrap();
     assert!(

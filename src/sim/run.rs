@@ -197,15 +197,18 @@ impl<const D: usize> Simulation<D> {
                      largest acceleration, which holds flows where single interface particles \
                      are kicked)"
                 },
-                gas: if self.state.phases.gas.iter().any(|&g| g) && self.models.shifting.is_none() {
+                gas: {
                     // Hysing's 1:1000 bubble, whose skirt sheds gas particles
-                    // (docs/validation/stability.md).
-                    ". Where a gas sheds thin skirts or films at a high density ratio, \
-                     shifting.model = \"lind\" with physics.viscous_stress = \"full\" and \
-                     free-slip side walls (walls.slip) keep its particles in order \
-                     (docs/validation/stability.md)"
-                } else {
-                    ""
+                    // (docs/validation/stability.md); an open tank's bubble nearing the
+                    // surface (docs/validation/seed-cases.md).
+                    let skirt =
+                        self.state.phases.gas.iter().any(|&g| g) && self.models.shifting.is_none();
+                    match (skirt, self.state.surface_rule.vent) {
+                        (true, false) => SKIRT_REMEDY,
+                        (true, true) => OPEN_AND_SKIRT_REMEDY,
+                        (false, true) => OPEN_REMEDY,
+                        (false, false) => "",
+                    }
                 },
             });
         } else if 2.0 * dt > left {
@@ -312,3 +315,23 @@ struct Schedule {
     t0: f64,
     last_progress: Instant,
 }
+
+/// The blow-up message's remedy where a gas of particles runs without shifting.
+const SKIRT_REMEDY: &str = ". Where a gas sheds thin skirts or films at a high density ratio, \
+     shifting.model = \"lind\" with physics.viscous_stress = \"full\" and free-slip side \
+     walls (walls.slip) keep its particles in order (docs/validation/stability.md)";
+
+/// The blow-up message's remedy in an open tank (gas of particles at an open face).
+const OPEN_REMEDY: &str = ". This tank is open (gas meets a face without wall): a bubble \
+     nearing or bursting through the liquid's surface blows up there more often than under a \
+     lid; with the top face in walls.faces and room for the air, the seed's and the 2D \
+     bubble cases run through (docs/validation/seed-cases.md, \"Known gaps\")";
+
+/// Both remedies.
+const OPEN_AND_SKIRT_REMEDY: &str = ". Where a gas sheds thin skirts or films at a high \
+     density ratio, shifting.model = \"lind\" with physics.viscous_stress = \"full\" and \
+     free-slip side walls (walls.slip) keep its particles in order \
+     (docs/validation/stability.md). This tank is open (gas meets a face without wall): a \
+     bubble nearing or bursting through the liquid's surface blows up there more often than \
+     under a lid; with the top face in walls.faces and room for the air, the seed's and the 2D \
+     bubble cases run through (docs/validation/seed-cases.md, \"Known gaps\")";
