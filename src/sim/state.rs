@@ -260,6 +260,8 @@ impl<const D: usize> State<D> {
                     // The weighted mean direction of the neighbours: near 0 inside a
                     // fluid, even a bubble's thinned gas; about 0.35 at a flat free surface.
                     let mut toward = Vector::<D>::zeros();
+                    let is_gas = kind[i] == Kind::Fluid && gas[fluid[i] as usize];
+                    let open = open_gas && is_gas;
                     list.for_each_within(i, pos, re, |j, rij, r2, w| {
                         nn += w;
                         cc += 1;
@@ -268,17 +270,16 @@ impl<const D: usize> State<D> {
                         if any_gas && kind[j] == Kind::Fluid {
                             near_gas |= gas[fluid[j] as usize];
                         }
-                        if open_gas {
+                        if open {
                             toward += rij * (w / r2.sqrt());
                         }
                     });
                     *n = nn;
                     *dv = d * c_grad;
-                    let is_gas = kind[i] == Kind::Fluid && gas[fluid[i] as usize];
                     if is_gas {
                         // Gas open to the void: short of neighbours and all of them to
                         // one side (the top of an open tank's air).
-                        *s = open_gas
+                        *s = open
                             && (cc as f64) < beta_n0
                             && (cc < 2 || toward.norm() > OPEN_SIDE * nn);
                         return;
