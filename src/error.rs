@@ -66,7 +66,7 @@ pub enum SimError {
         time: f64,
         position: Vec<f64>,
     },
-    #[error("time step {dt:.3e} s fell below time.dt_min {dt_min:.3e} s at step {step} (t = {time:.6e} s, max speed {max_speed:.3e} m/s): the flow is blowing up. {remedy}, or lower time.dt_min if the speed is physical{gas}")]
+    #[error("time step {dt:.3e} s fell below time.dt_min {dt_min:.3e} s at step {step} (t = {time:.6e} s, max speed {max_speed:.3e} m/s): the flow is blowing up. {remedy}, or lower time.dt_min if the speed is physical{gas}{open}")]
     DtTooSmall {
         dt: f64,
         dt_min: f64,
@@ -76,6 +76,8 @@ pub enum SimError {
         remedy: &'static str,
         /// A further remedy for gas flows (empty where none applies).
         gas: &'static str,
+        /// A further remedy for an open tank (empty where none applies).
+        open: &'static str,
     },
     #[error("too many ranks for this domain: the slab of rank {rank} of {ranks} is {thickness:.4e} m thick, less than the halo depth {min_thickness:.4e} m (r_e). Run on at most {max_ranks} ranks, or use a finer particles.spacing")]
     SlabTooThin {

@@ -197,18 +197,18 @@ impl<const D: usize> Simulation<D> {
                      largest acceleration, which holds flows where single interface particles \
                      are kicked)"
                 },
-                gas: {
+                gas: if self.state.phases.gas.iter().any(|&g| g) && self.models.shifting.is_none() {
                     // Hysing's 1:1000 bubble, whose skirt sheds gas particles
-                    // (docs/validation/stability.md); an open tank's bubble nearing the
-                    // surface (docs/validation/seed-cases.md).
-                    let skirt =
-                        self.state.phases.gas.iter().any(|&g| g) && self.models.shifting.is_none();
-                    match (skirt, self.state.surface_rule.vent) {
-                        (true, false) => SKIRT_REMEDY,
-                        (true, true) => OPEN_AND_SKIRT_REMEDY,
-                        (false, true) => OPEN_REMEDY,
-                        (false, false) => "",
-                    }
+                    // (docs/validation/stability.md).
+                    SKIRT_REMEDY
+                } else {
+                    ""
+                },
+                // An open tank's bubble nearing the surface (docs/validation/seed-cases.md).
+                open: if self.state.surface_rule.vent {
+                    OPEN_REMEDY
+                } else {
+                    ""
                 },
             });
         } else if 2.0 * dt > left {
@@ -325,13 +325,4 @@ const SKIRT_REMEDY: &str = ". Where a gas sheds thin skirts or films at a high d
 const OPEN_REMEDY: &str = ". This tank is open (gas meets a face without wall): a bubble \
      nearing or bursting through the liquid's surface blows up there more often than under a \
      lid; with the top face in walls.faces and room for the air, the seed's and the 2D \
-     bubble cases run through (docs/validation/seed-cases.md, \"Known gaps\")";
-
-/// Both remedies.
-const OPEN_AND_SKIRT_REMEDY: &str = ". Where a gas sheds thin skirts or films at a high \
-     density ratio, shifting.model = \"lind\" with physics.viscous_stress = \"full\" and \
-     free-slip side walls (walls.slip) keep its particles in order \
-     (docs/validation/stability.md). This tank is open (gas meets a face without wall): a \
-     bubble nearing or bursting through the liquid's surface blows up there more often than \
-     under a lid; with the top face in walls.faces and room for the air, the seed's and the 2D \
      bubble cases run through (docs/validation/seed-cases.md, \"Known gaps\")";

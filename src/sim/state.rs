@@ -243,7 +243,6 @@ impl<const D: usize> State<D> {
             let beta_n0 = rule.beta * self.consts.count0 as f64;
             let beta_nd = rule.density * self.consts.n0;
             let (beta, count0) = (rule.beta, self.consts.count0 as f64);
-            let open_gas = rule.vent && any_gas;
             self.nd[..n_owned]
                 .par_iter_mut()
                 .zip(self.div[..n_owned].par_iter_mut())
@@ -261,7 +260,7 @@ impl<const D: usize> State<D> {
                     // fluid, even a bubble's thinned gas; about 0.35 at a flat free surface.
                     let mut toward = Vector::<D>::zeros();
                     let is_gas = kind[i] == Kind::Fluid && gas[fluid[i] as usize];
-                    let open = open_gas && is_gas;
+                    let open = rule.vent && is_gas;
                     list.for_each_within(i, pos, re, |j, rij, r2, w| {
                         nn += w;
                         cc += 1;
