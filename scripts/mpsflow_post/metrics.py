@@ -120,3 +120,26 @@ STEP_FIGURES = [
 def median_figures(summaries, keys):
     """The median over several summaries of each figure in keys (io.figure)."""
     return {k: statistics.median(io.figure(s, k) for s in summaries) for k in keys}
+
+
+# --- the column of the lower liquid (seed Figs. 9-10) ---------------------------------------
+
+def column_profile(position, kind, fluid, liquid, base, axis, radius, dz, vp):
+    """The column of fluid `liquid` a bubble pulls up: its particles above height `base`
+    (the scripts take 2 d_p above the initial interface) and within `radius` of the vertical
+    `axis` (x, y), in horizontal slabs of thickness dz from `base` up. Returns None for no
+    column, else a dict: top (the highest particle), n (particles), counts and deq (each
+    slab's count and equivalent diameter [m], 2 sqrt(area / pi), area = count vp / dz) and
+    cut (the index of the lowest empty slab below the top one, None if the column is whole).
+    numpy arrays in."""
+    import numpy as np
+    m = (kind == 0) & (fluid == liquid) & (position[:, 2] > base)
+    m &= np.hypot(position[:, 0] - axis[0], position[:, 1] - axis[1]) < radius
+    z = position[m, 2]
+    if len(z) == 0:
+        return None
+    nb = int(math.ceil((z.max() - base) / dz))
+    counts = np.bincount(np.minimum(((z - base) / dz).astype(int), nb - 1), minlength=nb)
+    gaps = [b for b in range(nb - 1) if counts[b] == 0]
+    return {"top": float(z.max()), "n": int(len(z)), "counts": counts,
+            "deq": 2.0 * np.sqrt(counts * vp / dz / math.pi), "cut": gaps[0] if gaps else None}

@@ -14,14 +14,13 @@ usage: scripts/.venv/bin/python scripts/validation/water_column.py RUN [--times 
        [--liquid water] [--radius 0.03] [--slab 2]
 """
 import argparse
-import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
-from mpsflow_post import io  # noqa: E402
+from mpsflow_post import io, metrics  # noqa: E402
 
 
 def main():
@@ -46,27 +45,20 @@ def main():
           f"within {args.radius * 1e3:.0f} mm of the axis, slabs of {dz * 1e3:.1f} mm; d_eq [mm]")
     for tt in [float(s) for s in args.times.split(",")]:
         h = io.nearest_snapshot(args.run, tt, ("position", "kind", "fluid"))
-        t, x, k, fl = h.time, h.position, h.kind, h.fluid
-        m = (k == 0) & (fl == liquid) & (x[:, 2] > interface + 2 * dp)
-        m &= np.hypot(x[:, 0] - axis[0], x[:, 1] - axis[1]) < args.radius
-        z = x[m, 2]
-        if len(z) == 0:
-            print(f"  t = {t:.3f} s: no column")
-            continue
         z0 = interface + 2 * dp
-        nb = int(math.ceil((z.max() - z0) / dz))
-        counts = np.bincount(np.minimum(((z - z0) / dz).astype(int), nb - 1), minlength=nb)
-        deq = 2e3 * np.sqrt(counts * vp / dz / math.pi)  # [mm]
-        top = nb - 1
-        gap = [b for b in range(top) if counts[b] == 0]
-        inner = range(0, max(top, 1))
-        neck = min(inner, key=lambda b: deq[b])
+        col = metrics.column_profile(h.position, h.kind, h.fluid, liquid, z0, axis,
+                                     args.radius, dz, vp)
+        if col is None:
+            print(f"  t = {h.time:.3f} s: no column")
+            continue
+        deq, nb = 1e3 * col["deq"], len(col["counts"])
+        neck = min(range(0, max(nb - 1, 1)), key=lambda b: deq[b])
         zc = lambda b: (z0 + (b + 0.5) * dz) * 1e3
         profile = " ".join(f"{zc(b):.0f}:{deq[b]:.1f}" for b in range(nb))
-        state = (f"cut at z = {zc(gap[0]):.0f} mm" if gap else
+        state = (f"cut at z = {zc(col['cut']):.0f} mm" if col["cut"] is not None else
                  f"neck d_eq {deq[neck]:.1f} mm at z = {zc(neck):.0f} mm")
-        print(f"  t = {t:.3f} s: top {z.max() * 1e3:.0f} mm, {len(z)} particles, {state}; "
-              f"widest {deq.max():.1f} mm at z = {zc(int(np.argmax(deq))):.0f} mm")
+        print(f"  t = {h.time:.3f} s: top {col['top'] * 1e3:.0f} mm, {col['n']} particles, "
+              f"{state}; widest {deq.max():.1f} mm at z = {zc(int(np.argmax(deq))):.0f} mm")
         print(f"    z:d_eq {profile}")
 
 
