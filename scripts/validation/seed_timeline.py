@@ -10,7 +10,8 @@ Events, from stats.csv and the snapshots:
   film at 0.35 and 0.50 s);
 - the bubble's top reaches the oil surface (paper 0.45 s, Fig. 12 b, where A/A0 peaks);
 - the column is first cut: a snapshot whose water column (scripts/validation/water_column.py)
-  has an empty slab below its top;
+  has an empty slab below its top, within the oil (below the oil's surface: water spread
+  under the lid above it does not count);
 - the peak of A/A0 and its value at the run's end (paper: about 1.20 once the drops settle).
 
 usage: scripts/.venv/bin/python scripts/validation/seed_timeline.py RUN --surface 0.198
@@ -29,7 +30,7 @@ PAPER = {"interface starts to move": 0.20, "top reaches the oil surface": 0.45}
 PAPER_FINAL = 1.20
 
 
-def column_cut(run, liquid, radius, slab):
+def column_cut(run, liquid, radius, slab, surface):
     """The time of the first snapshot whose column is cut, or None; and the snapshots read."""
     case = io.case(run)
     dp, vp = io.spacing(case), io.particle_volume(case)
@@ -40,7 +41,7 @@ def column_cut(run, liquid, radius, slab):
     base = water[:, 2].max() + 2 * dp
     for h in io.snapshots(run, ("position", "kind", "fluid")):
         col = metrics.column_profile(h.position, h.kind, h.fluid, liquid, base, axis, radius,
-                                     slab * dp, vp)
+                                     slab * dp, vp, ceiling=surface - dp)
         # A column at least 4 slabs tall, so that the first wisps above the interface
         # do not count as a cut.
         if col is not None and len(col["counts"]) >= 4 and col["cut"] is not None:
@@ -67,7 +68,7 @@ def main():
         "interface starts to move": metrics.first_crossing(t, area, 1.0 + a.tol),
         "film opens": t[k_film] if k_film is not None else None,
         "top reaches the oil surface": metrics.first_crossing(t, s["bubble_top"], a.surface),
-        "column first cut": column_cut(a.run, liquid, a.radius, a.slab),
+        "column first cut": column_cut(a.run, liquid, a.radius, a.slab, a.surface),
     }
     k_peak = int(np.argmax(area))
     print(f"{a.run}: run to t = {t[-1]:.3f} s")
