@@ -129,7 +129,8 @@ fn run_dim<const D: usize>(case: Case, args: &Args, comm: &Comm) -> Result<()> {
     } else {
         comm.size()
     };
-    let bytes = mpsflow::sim::bytes_per_particle::<D>;
+    let csf = mpsflow::sim::csf_phases(&case);
+    let bytes = |nb: f64, amg: bool| mpsflow::sim::bytes_per_particle::<D>(nb, amg, csf);
     let mut sizing = mpsflow::sizing::Sizing::of(&case, ranks, bytes)?;
     let threads = rayon::current_num_threads() as f64;
     if sizing.particles <= mpsflow::sizing::COUNT_PER_THREAD * threads {

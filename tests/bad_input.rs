@@ -322,17 +322,17 @@ fn a_case_too_big_for_memory_is_refused_before_building() {
     // Each rank builds its own slab alone: more ranks help at start-up too.
     assert!(
         text.contains(
-            "50.01 GiB to build the scene, 467.51 GiB to run), above the 16.00 GiB \
-             a rank may use (parallel.memory_per_rank). Run on at least 30 ranks"
+            "50.01 GiB to build the scene, 570.28 GiB to run), above the 16.00 GiB \
+             a rank may use (parallel.memory_per_rank). Run on at least 36 ranks"
         ),
         "{text}"
     );
-    // On 32 ranks (as `check` under mpirun sees it) it fits; `check` then does not build
+    // On 40 ranks (as `check` under mpirun sees it) it fits; `check` then does not build
     // the whole scene in its one process, says so, and passes.
     let o = Command::new(bin())
         .args(["check", case, "--set", "particles.spacing=1e-5"])
         .args(["--set", "parallel.memory_per_rank=16"])
-        .env("OMPI_COMM_WORLD_SIZE", "32")
+        .env("OMPI_COMM_WORLD_SIZE", "40")
         .output()
         .expect("cannot start mpsflow");
     let text = String::from_utf8_lossy(&o.stdout);
@@ -342,13 +342,13 @@ fn a_case_too_big_for_memory_is_refused_before_building() {
         String::from_utf8_lossy(&o.stderr)
     );
     assert!(
-        text.contains("per rank on 32 rank(s) 1.563 GiB to build the scene"),
+        text.contains("per rank on 40 rank(s) 1.250 GiB to build the scene"),
         "{text}"
     );
     assert!(
         text.contains(
             "the report is not built by `check`: it builds the whole scene in one process, \
-             which would need about 467.51 GiB, above the 16.00 GiB it may use \
+             which would need about 570.28 GiB, above the 16.00 GiB it may use \
              (parallel.memory_per_rank); `run` builds each rank's slab alone"
         ) && text.ends_with("case is valid\n"),
         "{text}"
@@ -377,7 +377,7 @@ fn a_case_too_big_for_memory_is_refused_before_building() {
     assert!(!ok, "{text}");
     assert!(
         text.contains(
-            "above the 0.10 GiB a rank may use (parallel.memory_per_rank). Run on at least 6 ranks"
+            "above the 0.10 GiB a rank may use (parallel.memory_per_rank). Run on at least 7 ranks"
         ),
         "{text}"
     );

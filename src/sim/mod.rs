@@ -30,6 +30,7 @@ use state::State;
 
 pub use report::{bytes_per_particle, CaseReport, TensionReport};
 pub use run::RunOptions;
+pub use setup::csf_phases;
 pub use summary::{fmt_secs, RankFigures, Summary};
 
 /// Particles are re-sorted by cell every this many steps, for memory locality.
@@ -119,6 +120,15 @@ impl StepPhase {
 
 impl<const D: usize> Simulation<D> {
     /// BoomerAMG is the preconditioner (its memory enters the estimates).
+    /// The CSF's phases with colour normals (0 without the CSF).
+    pub(crate) fn csf_phases(&self) -> usize {
+        self.models
+            .forces
+            .tension
+            .csf()
+            .map_or(0, |c| c.energies.len())
+    }
+
     pub(crate) fn amg(&self) -> bool {
         self.case.pressure.preconditioner == crate::pressure::Preconditioner::Boomeramg
     }

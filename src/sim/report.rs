@@ -397,7 +397,7 @@ impl CaseReport {
 /// unpacked from them) and BoomerAMG's own copy of the matrix and its hierarchy (about 20
 /// bytes per neighbour, measured). Checked against measured peaks by
 /// scripts/perf/memory_per_particle.py (docs/scaling.md, "Memory per particle").
-pub fn bytes_per_particle<const D: usize>(neighbours: f64, amg: bool) -> f64 {
+pub fn bytes_per_particle<const D: usize>(neighbours: f64, amg: bool, csf_phases: usize) -> f64 {
     // The per-particle arrays of every run: partner_local, rho, mu, nd, div, surface,
     // scratch, scratch_dx and the search positions kept for checkpoints.
     let arrays = Particles::<D>::BYTES_PER_PARTICLE + 4 + 8 + 8 + 8 + 8 + 1 + 3 * 8 * D;
@@ -409,19 +409,26 @@ pub fn bytes_per_particle<const D: usize>(neighbours: f64, amg: bool) -> f64 {
     let forces = 8 * D;
     let matrix = 8.0 + 12.0 * neighbours + 8.0 + 8.0 + 8.0 + 4.0;
     let cg = 5.0 * 8.0;
+    // The pressure step's other scratch: the PPE's row of each particle, the two-level
+    // preconditioner's aggregate, its vector and its assembly's two weights.
+    let solver = 4 + 4 + 8 + 2 * 8;
+    // The CSF's colour normals of every phase with a surface energy, in the walk's buffer
+    // and in one field per phase (forces/csf.rs).
+    let csf = 2 * csf_phases * 8 * D;
     let output = 8 * Particles::<D>::RECORD + Particles::<D>::BYTES_PER_PARTICLE;
     let hypre = if amg {
-        AMG_BYTES_PER_NEIGHBOUR * neighbours
+        AMG_BYTES_PER_NEIGHBOUR[usize::from(D == 3)] * neighbours
     } else {
         0.0
     };
-    (arrays + grid + forces + output) as f64 + list + matrix + cg + hypre
+    (arrays + grid + forces + output + solver + csf) as f64 + list + matrix + cg + hypre
 }
 
-/// BoomerAMG's memory per neighbour of a particle: the filtered matrix handed to hypre and
-/// the hierarchy built on it (the seed case at 1.1 mm, scripts/perf/memory_per_particle.py:
-/// 740 bytes per particle more than two_level_additive's at 37 neighbours).
-const AMG_BYTES_PER_NEIGHBOUR: f64 = 20.0;
+/// BoomerAMG's memory per neighbour of a particle in 2D and in 3D: the filtered matrix
+/// handed to hypre and the hierarchy built on it, the largest measured of each dimension
+/// (`python3 scripts/perf/memory_per_particle.py`, the peak's slope over two_level_additive's:
+/// 30 bytes per neighbour in dam_break_2d; 16.3 in the seed case, 4.9 in dam_break_3d).
+const AMG_BYTES_PER_NEIGHBOUR: [f64; 2] = [32.0, 17.0];
 
 impl<const D: usize> Simulation<D> {
     /// Counts over all ranks. Collective.
@@ -441,7 +448,8 @@ impl<const D: usize> Simulation<D> {
             consts: self.state.consts,
             limits: self.limits_at(0.0),
             acceleration: self.case.time.acceleration,
-            memory_bytes: (bytes_per_particle::<D>(nb, self.amg()) * n as f64) as usize,
+            memory_bytes: (bytes_per_particle::<D>(nb, self.amg(), self.csf_phases()) * n as f64)
+                as usize,
             fluid_names: self
                 .case
                 .fluids

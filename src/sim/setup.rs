@@ -300,6 +300,15 @@ fn build_pressure<const D: usize>(
 
 /// The CSF model (csf.rs), from `[surface_tension]` and the fluids' tensions, if it is the
 /// case's model and any tension acts.
+/// The phases with a surface energy that the CSF keeps colour normals of (0 without the
+/// CSF): what the memory estimate counts, before anything is built.
+pub fn csf_phases(case: &Case) -> usize {
+    let phases = Phases::from_case(case);
+    let (dp, re) = (case.particles.spacing, case.support_radius());
+    build_csf(&case.surface_tension, &case.fluids, &phases, dp, re, 1.0)
+        .map_or(0, |c| c.energies.len())
+}
+
 fn build_csf(
     st: &SurfaceTensionCfg,
     fluids: &[Fluid],

@@ -307,7 +307,11 @@ impl<const D: usize> Simulation<D> {
             start_time,
             start_step,
             wall_per_simulated_second: if span > 0.0 { wall / span } else { 0.0 },
-            bytes_per_particle: super::report::bytes_per_particle::<D>(neighbours, self.amg()),
+            bytes_per_particle: super::report::bytes_per_particle::<D>(
+                neighbours,
+                self.amg(),
+                self.csf_phases(),
+            ),
             particles: n,
             fluid_particles: nf,
             vented_particles: self.domain.id_bound - self.domain.total,
