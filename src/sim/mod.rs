@@ -119,8 +119,7 @@ impl StepPhase {
 }
 
 impl<const D: usize> Simulation<D> {
-    /// BoomerAMG is the preconditioner (its memory enters the estimates).
-    /// The CSF's phases with colour normals (0 without the CSF).
+    /// The CSF's phases with colour normals (0 without the CSF; they enter the estimates).
     pub(crate) fn csf_phases(&self) -> usize {
         self.models
             .forces
@@ -129,6 +128,7 @@ impl<const D: usize> Simulation<D> {
             .map_or(0, |c| c.energies.len())
     }
 
+    /// BoomerAMG is the preconditioner (its memory enters the estimates).
     pub(crate) fn amg(&self) -> bool {
         self.case.pressure.preconditioner == crate::pressure::Preconditioner::Boomeramg
     }

@@ -390,12 +390,13 @@ impl CaseReport {
 }
 
 /// Estimated bytes per particle a rank holds at its peak, given the neighbours per
-/// particle, and whether BoomerAMG is the preconditioner (`amg`): the solver's arrays, the
-/// search's cells, the explicit forces' accelerations, the
-/// neighbour list (its buffers hold a row's candidates past its entries: 1.5x), the PPE
-/// matrix, the CG vectors, a snapshot's transient (the received records and the block
-/// unpacked from them) and BoomerAMG's own copy of the matrix and its hierarchy (about 20
-/// bytes per neighbour, measured). Checked against measured peaks by
+/// particle, whether BoomerAMG is the preconditioner (`amg`) and the CSF's phases with
+/// colour normals (`csf_phases`, `csf_phases(case)`): the solver's arrays, the search's
+/// cells, the explicit forces' accelerations and the CSF's normals, the neighbour list (its
+/// buffers hold a row's candidates past its entries: 1.5x), the PPE matrix, the CG vectors
+/// and the pressure step's other scratch, a snapshot's transient (the received records and
+/// the block unpacked from them) and BoomerAMG's own copy of the matrix and its hierarchy
+/// (`AMG_BYTES_PER_NEIGHBOUR`, measured). Checked against measured peaks by
 /// scripts/perf/memory_per_particle.py (docs/scaling.md, "Memory per particle").
 pub fn bytes_per_particle<const D: usize>(neighbours: f64, amg: bool, csf_phases: usize) -> f64 {
     // The per-particle arrays of every run: partner_local, rho, mu, nd, div, surface,

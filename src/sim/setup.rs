@@ -298,8 +298,6 @@ fn build_pressure<const D: usize>(
     })
 }
 
-/// The CSF model (csf.rs), from `[surface_tension]` and the fluids' tensions, if it is the
-/// case's model and any tension acts.
 /// The phases with a surface energy that the CSF keeps colour normals of (0 without the
 /// CSF): what the memory estimate counts, before anything is built.
 pub fn csf_phases(case: &Case) -> usize {
@@ -309,6 +307,8 @@ pub fn csf_phases(case: &Case) -> usize {
         .map_or(0, |c| c.energies.len())
 }
 
+/// The CSF model (csf.rs), from `[surface_tension]` and the fluids' tensions, if it is the
+/// case's model and any tension acts.
 fn build_csf(
     st: &SurfaceTensionCfg,
     fluids: &[Fluid],
