@@ -31,7 +31,7 @@ PAPER_FINAL = 1.20
 
 
 def column_cut(run, liquid, radius, slab, surface):
-    """The time of the first snapshot whose column is cut, or None; and the snapshots read."""
+    """The time of the first snapshot whose column is cut below the oil's surface, or None."""
     case = io.case(run)
     dp, vp = io.spacing(case), io.particle_volume(case)
     first = io.first_snapshot(run, ("position", "kind", "fluid"))
