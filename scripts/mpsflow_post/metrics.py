@@ -126,12 +126,12 @@ def median_figures(summaries, keys):
 
 def column_profile(position, kind, fluid, liquid, base, axis, radius, dz, vp, ceiling=math.inf):
     """The column of fluid `liquid` a bubble pulls up: its particles above height `base`
-    (the scripts take 2 d_p above the initial interface) and below `ceiling`, within `radius`
-    of the vertical `axis` (x, y), in horizontal slabs of thickness dz from `base` up. Returns None for no
-    column, else a dict: top (the highest particle), n (particles), counts and deq (each
-    slab's count and equivalent diameter [m], 2 sqrt(area / pi), area = count vp / dz) and
-    cut (the index of the lowest empty slab below the top one, None if the column is whole).
-    numpy arrays in."""
+    (the scripts take 2 d_p above the initial interface) and below `ceiling`, within
+    `radius` of the vertical `axis` (x, y), in horizontal slabs of thickness dz from `base`
+    up. Returns None for no column, else a dict: top (the highest particle), n (particles),
+    counts and deq (each slab's count and equivalent diameter [m], 2 sqrt(area / pi),
+    area = count vp / dz) and cut (the index of the lowest empty slab below the top one,
+    None if the column is whole). numpy arrays in."""
     import numpy as np
     m = (kind == 0) & (fluid == liquid) & (position[:, 2] > base) & (position[:, 2] < ceiling)
     m &= np.hypot(position[:, 0] - axis[0], position[:, 1] - axis[1]) < radius
