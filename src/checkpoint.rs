@@ -9,7 +9,8 @@
 //! - attributes `time`, `step`, `next_output` (time of the next snapshot), `next_checkpoint`,
 //!   `snapshots` (snapshots written so far, the next one's index), `acceleration_max` (the
 //!   last correction's largest acceleration, for the `time.acceleration` limit of the next
-//!   step; 0 where a checkpoint of an older build lacks it);
+//!   step; 0 where a checkpoint of an older build lacks it), `film_formed_<k>` (when film k
+//!   of the case formed, NaN before; film.rs);
 //! - `area0` (seed eq. 16's A0 per fluid pair) and `case_toml` (the case as run).
 //!
 //! Each rank reads one contiguous share of the rows (`share_of`: 1/size of the file) and
@@ -31,6 +32,8 @@ pub struct Checkpoint {
     pub next_output: f64,
     pub next_checkpoint: f64,
     pub acceleration_max: f64,
+    /// When each film of the case formed (NaN: not yet).
+    pub film_formed: Vec<f64>,
     pub snapshots: u64,
     pub area0: Vec<u64>,
     pub case_toml: String,
@@ -124,6 +127,9 @@ impl Checkpoint {
         let next_checkpoint = attr_f64("next_checkpoint")?;
         let acceleration_max = attr_f64("acceleration_max").unwrap_or(0.0);
         let snapshots = attr_u64("snapshots")?;
+        let film_formed: Vec<f64> = (0..)
+            .map_while(|k| attr_f64(&format!("film_formed_{k}")).ok())
+            .collect();
         let pos = f
             .dataset("search_position")
             .map_err(|_| missing("dataset `search_position`"))?;
@@ -159,6 +165,7 @@ impl Checkpoint {
             next_output,
             next_checkpoint,
             acceleration_max,
+            film_formed,
             snapshots,
             area0,
             case_toml: String::from_utf8_lossy(&case).into_owned(),

@@ -9,6 +9,7 @@ pub mod config;
 pub mod csf;
 pub mod decomp;
 pub mod error;
+pub mod film;
 pub mod forces;
 pub mod halo;
 pub mod kernel;

@@ -86,7 +86,7 @@ pub struct SnapshotData {
 pub struct CheckpointExtra<'a> {
     pub search_position: &'a [f64],
     /// Scalar attributes (time and step are written as in a snapshot).
-    pub attrs_f64: Vec<(&'static str, f64)>,
+    pub attrs_f64: Vec<(String, f64)>,
     pub attrs_u64: Vec<(&'static str, u64)>,
     /// Rank 0's full arrays, empty on the other ranks.
     pub area0: &'a [u64],

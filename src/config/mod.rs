@@ -52,6 +52,7 @@ macro_rules! choice {
 pub mod amg;
 pub mod collision;
 pub mod domain;
+pub mod film;
 pub mod fluid;
 pub mod output;
 pub mod parallel;
@@ -69,6 +70,7 @@ pub mod walls;
 pub use amg::{AmgCfg, AmgCoarsening, AmgKrylov, AmgSmoother};
 pub use collision::CollisionCfg;
 pub use domain::Domain;
+pub use film::FilmCfg;
 pub use fluid::{Fluid, GasKind, Interface};
 pub use output::OutputCfg;
 pub use parallel::ParallelCfg;
@@ -116,6 +118,10 @@ pub struct Case {
     pub pressure: PressureCfg,
     #[serde(default)]
     pub collision: CollisionCfg,
+    /// Thin liquid films between a gas body and another liquid that drain at the
+    /// lubrication rate (film.rs); none unless given.
+    #[serde(rename = "film", default, skip_serializing_if = "Vec::is_empty")]
+    pub films: Vec<FilmCfg>,
     #[serde(default)]
     pub surface_tension: SurfaceTensionCfg,
     #[serde(default)]
@@ -251,6 +257,7 @@ impl Case {
         rules::rest_step_bounded(self)?;
         self.pressure.validate()?;
         self.collision.validate()?;
+        film::validate(self)?;
         self.parallel.validate()?;
         self.output.validate()?;
         rules::periodic(self)

@@ -178,7 +178,9 @@ impl<const D: usize> Simulation<D> {
                 domain.ghosts_and_neighbours(comm, clock, state, t)?
             }
             StepPhase::WallDensity => t.time(Phase::Density, || state.wall_density(comm, domain)),
-            StepPhase::Collision => models.collide(dt, comm, domain, state, diag, t),
+            StepPhase::Collision => {
+                models.collide(dt, clock.time + dt, comm, domain, state, diag, t)
+            }
             StepPhase::FreeSurface => state.judge_free_surface(comm, domain, t),
             StepPhase::PressureSolve => {
                 let st = pressure.solve(

@@ -6,8 +6,9 @@ use rayon::prelude::*;
 use super::state::{forces_view, par_each, par_fluid};
 use super::{Diagnostics, Domain, State, MIN_LEN};
 use crate::collision::Collision;
-use crate::comm::Comm;
+use crate::comm::{Comm, Reduce};
 use crate::config::ShiftingCfg;
+use crate::film::Film;
 use crate::forces::{Forces, HaloField};
 use crate::particles::Kind;
 use crate::shifting::{ShiftVelocity, Shifting};
@@ -21,6 +22,8 @@ pub(crate) struct Models<const D: usize> {
     /// Particle shifting after the correction (shifting.rs), if on.
     pub(crate) shifting: Option<Shifting>,
     pub(crate) collision: Option<Collision>,
+    /// Thin films held to their drainage (film.rs).
+    pub(crate) films: Vec<Film>,
     /// The largest kinematic viscosity the viscous step limit takes.
     pub(crate) nu_max: f64,
     /// Gravity [m/s^2].
@@ -92,9 +95,34 @@ impl<const D: usize> Models<D> {
         });
     }
 
-    /// Phase 7, collision of too-close pairs (collision.rs), then the ghosts' positions
-    /// and velocities refreshed. Collective. Nothing to do when the model is off.
+    /// Phase 7, collision of too-close pairs (collision.rs), then the films held to their
+    /// drainage (film.rs), each followed by the ghosts' positions and velocities refreshed.
+    /// Collective. `t` is the time at the step's end.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn collide(
+        &mut self,
+        dt: f64,
+        t: f64,
+        comm: &Comm,
+        domain: &Domain<D>,
+        state: &mut State<D>,
+        diag: &mut Diagnostics,
+        timers: &mut Timers,
+    ) {
+        self.collide_pairs(dt, comm, domain, state, diag, timers);
+        for k in 0..self.films.len() {
+            let held = timers.time(Phase::Collision, || {
+                drain(&mut self.films[k], t, dt, comm, domain, state)
+            });
+            if held > 0 {
+                domain.refresh(comm, &mut state.p, timers);
+            }
+        }
+    }
+
+    /// Collision of too-close pairs, then the ghosts refreshed. Nothing to do when the
+    /// model is off.
+    fn collide_pairs(
         &self,
         dt: f64,
         comm: &Comm,
@@ -199,4 +227,78 @@ impl<const D: usize> Models<D> {
             }
         });
     }
+}
+
+/// Holds the film particles of `film` to its drainage speed at time t (film.rs), moving them
+/// by the change over dt; returns how many there are on all ranks (after the rupture: 0).
+/// The gas body's mean velocity is a reproducible sum, so the run stays the same on any
+/// number of ranks. Collective.
+fn drain<const D: usize>(
+    film: &mut Film,
+    t: f64,
+    dt: f64,
+    comm: &Comm,
+    domain: &Domain<D>,
+    state: &mut State<D>,
+) -> u64 {
+    if film.ruptured(t) {
+        film.held = 0;
+        return 0;
+    }
+    let State { p, scratch, re, .. } = state;
+    let n_owned = p.n_owned;
+    let (pos, kind, fluid, list) = (&p.pos, &p.kind, &p.fluid, &domain.list);
+    let normals: Vec<Option<Vector<D>>> = (0..n_owned)
+        .into_par_iter()
+        .with_min_len(MIN_LEN)
+        .map(|i| film.normal(i, pos, kind, fluid, list, *re))
+        .collect();
+    let mine = normals.iter().filter(|n| n.is_some()).count() as u64;
+    let held = comm.sum_u64(mine);
+    film.held = held;
+    if held == 0 {
+        return 0;
+    }
+    if film.formed.is_none() {
+        film.formed = Some(t);
+    }
+    let vel = &p.vel;
+    let in_gas = |i: usize| kind[i] == Kind::Fluid && fluid[i] == film.gas;
+    let umax = comm.max(
+        (0..n_owned)
+            .filter(|&i| in_gas(i))
+            .map(|i| vel[i].amax())
+            .fold(0.0, f64::max),
+    );
+    let bound = domain.total;
+    let sums = crate::pressure::exact_sums(n_owned, bound, [1.0, umax, umax, umax], comm, |i| {
+        let mut s = [0.0; 4];
+        if in_gas(i) {
+            s[0] = 1.0;
+            for k in 0..D.min(3) {
+                s[1 + k] = vel[i][k];
+            }
+        }
+        s
+    });
+    let mut body = Vector::<D>::zeros();
+    if sums[0] > 0.0 {
+        for k in 0..D.min(3) {
+            body[k] = sums[1 + k] / sums[0];
+        }
+    }
+    let ud = film.drainage_speed(t);
+    for (i, n) in normals.iter().enumerate() {
+        scratch[i] = n.map_or(Vector::<D>::zeros(), |n| Film::hold(vel[i], n, body, ud));
+    }
+    for ((v, x), du) in p
+        .vel
+        .iter_mut()
+        .zip(p.pos.iter_mut())
+        .zip(&scratch[..n_owned])
+    {
+        *v += du;
+        *x += du * dt;
+    }
+    held
 }

@@ -38,6 +38,23 @@ pub struct CaseReport {
     pub poles: Vec<String>,
     /// The CG's preconditioner as run, and how `auto` chose it.
     pub preconditioner: (Preconditioner, Option<String>),
+    /// One line per `[[film]]`: its size, drainage and lifetime (film.rs).
+    pub films: Vec<String>,
+}
+
+/// What `check` says of a film: its body, pressure and lifetime.
+pub fn film_line(f: &crate::film::Film) -> String {
+    format!(
+        "film: {} held to Reynolds' drainage (film radius = the gas body's equivalent radius \
+         {:.2} mm, capillary pressure {:.3} Pa): from {:.3} mm when it forms to {:.3} mm, its \
+         rupture, in {:.3} s",
+        f.name,
+        f.radius * 1e3,
+        f.pressure,
+        f.h0 * 1e3,
+        f.critical * 1e3,
+        f.lifetime()
+    )
 }
 
 /// A note for each region whose bounding box reaches beyond a face of the domain: only its
@@ -299,6 +316,9 @@ impl CaseReport {
         } else {
             println!("collision: off");
         }
+        for line in &self.films {
+            println!("{line}");
+        }
     }
 
     /// The particle counts, the volume per particle and the memory estimate.
@@ -544,6 +564,7 @@ impl<const D: usize> Simulation<D> {
             gas_open: self.state.surface_rule.vent,
             clipped: clipped_regions(&self.case),
             poles: crate::scene::poles::pole_notes(&self.case),
+            films: self.models.films.iter().map(film_line).collect(),
         }
     }
 }

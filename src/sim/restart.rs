@@ -140,11 +140,21 @@ impl<const D: usize> Simulation<D> {
         };
         let extra = CheckpointExtra {
             search_position: &search,
-            attrs_f64: vec![
+            attrs_f64: [
                 ("next_output", next_output),
                 ("next_checkpoint", next_checkpoint),
                 ("acceleration_max", comm.max(self.pressure.accel_max)),
-            ],
+            ]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .chain(
+                self.models
+                    .films
+                    .iter()
+                    .enumerate()
+                    .map(|(k, f)| (format!("film_formed_{k}"), f.formed.unwrap_or(f64::NAN))),
+            )
+            .collect(),
             attrs_u64: vec![("snapshots", out.snapshot_count() as u64)],
             area0,
             case_toml: &case,
@@ -242,6 +252,16 @@ impl<const D: usize> Simulation<D> {
         self.clock.step = ck.step;
         self.diag.area0 = ck.area0.clone();
         self.pressure.accel_max = ck.acceleration_max;
+        if ck.film_formed.len() != self.models.films.len() {
+            return Err(fail(format!(
+                "it has {} films, this case {}: restart with the case the checkpoint was written from",
+                ck.film_formed.len(),
+                self.models.films.len()
+            )));
+        }
+        for (f, &t) in self.models.films.iter_mut().zip(&ck.film_formed) {
+            f.formed = t.is_finite().then_some(t);
+        }
         self.clock.resume = Some(Resume {
             next_output: ck.next_output,
             next_checkpoint: ck.next_checkpoint,

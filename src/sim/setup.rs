@@ -5,19 +5,20 @@ use super::{Clock, Diagnostics, Domain, Models, Simulation, State};
 use crate::pressure::step::PressureStep;
 
 use crate::collision::Collision;
-use crate::comm::Comm;
+use crate::comm::{Comm, Reduce};
 use crate::config::{
     Case, Face, Fluid, FreeSurface, ShiftingModel, SurfaceTensionCfg, TensionModel,
     WallPairDensity, WallSurface,
 };
 use crate::csf::{surface_energies, Csf};
 use crate::error::SimError;
+use crate::film::Film;
 use crate::forces::{CsfForce, Forces, PotentialForce, Tension, ViscousForce};
 use crate::halo::{Halo, Periodic};
 use crate::lattice::{Lattice, LatticeConstants};
 use crate::multiphase::Phases;
 use crate::neighbor::NeighborList;
-use crate::particles::Particles;
+use crate::particles::{Kind, Particles};
 use crate::pressure::cg::CgWork;
 use crate::pressure::gradient::PressureGradient;
 use crate::pressure::ppe::{PerPhase, PpeSystem};
@@ -64,7 +65,8 @@ impl<const D: usize> Simulation<D> {
             skip_dry_walls: judge && case.walls.surface == WallSurface::FluidSide,
             ..domain
         };
-        let models = build_models(&case, &phases, lattice, &consts, volume)?;
+        let mut models = build_models(&case, &phases, lattice, &consts, volume)?;
+        models.films = build_films(&case, &particles, volume, comm)?;
         let pressure = build_pressure::<D>(
             &case,
             &phases,
@@ -231,6 +233,7 @@ fn build_models<const D: usize>(
             velocity: case.shifting.velocity,
         }),
         nu_max: crate::timestep::viscous_nu(&case.fluids, viscosity_mean),
+        films: Vec::new(),
         collision: case.collision.enabled.then_some(Collision {
             distance: case.collision.distance * dp,
             restitution: case.collision.restitution,
@@ -238,6 +241,50 @@ fn build_models<const D: usize>(
         }),
         g,
     })
+}
+
+/// The case's films (film.rs), each sized by its gas body's volume at the start.
+/// Collective (one reduction per film).
+fn build_films<const D: usize>(
+    case: &Case,
+    p: &Particles<D>,
+    volume: f64,
+    comm: &Comm,
+) -> Result<Vec<Film>, SimError> {
+    let mut films = Vec::with_capacity(case.films.len());
+    for (k, f) in case.films.iter().enumerate() {
+        let idx = |name: &str| {
+            case.fluid_index(name).ok_or_else(|| {
+                SimError::Internal(format!("film[{k}] names an unknown fluid \"{name}\""))
+            })
+        };
+        let (a, g, o) = (idx(&f.fluid)?, idx(&f.gas)?, idx(&f.outside)?);
+        let mine = (0..p.n_owned)
+            .filter(|&i| p.kind[i] == Kind::Fluid && p.fluid[i] == g as i32)
+            .count() as u64;
+        let n = comm.sum_u64(mine);
+        if n == 0 {
+            return Err(SimError::Case(crate::error::CaseError::Invalid {
+                key: format!("film[{k}].gas"),
+                msg: format!(
+                    "the gas \"{}\" has no particles: no region fills it, so there is no body for the film to wrap",
+                    f.gas
+                ),
+            }));
+        }
+        let fl = &case.fluids[a];
+        films.push(Film::new(
+            format!("{} between {} and {}", f.fluid, f.gas, f.outside),
+            [a as i32, g as i32, o as i32],
+            f.critical_thickness,
+            case.particles.spacing,
+            D,
+            fl.density * fl.viscosity,
+            case.pair_tension(a, g),
+            n as f64 * volume,
+        ));
+    }
+    Ok(films)
 }
 
 /// The pressure step: the PPE's constants and schemes, the gradient model, the

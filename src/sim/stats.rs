@@ -53,6 +53,11 @@ impl<const D: usize> Simulation<D> {
             for l in (0..ph.len()).filter(|&l| !ph.gas[l] && !ph.void[l]) {
                 h.push(format!("max_height_{}", ph.names[l]));
             }
+            for f in &self.models.films {
+                let [a, g, o] = [f.fluid, f.gas, f.outside].map(|k| &ph.names[k as usize]);
+                h.push(format!("film_{a}_{g}_{o}_particles"));
+                h.push(format!("film_{a}_{g}_{o}_thickness"));
+            }
         }
         h
     }
@@ -121,6 +126,11 @@ impl<const D: usize> Simulation<D> {
         }
         for l in (0..nf).filter(|&l| !ph.gas[l] && !ph.void[l]) {
             row.push(num(maxs[l * nm]));
+        }
+        // The films: particles held at the last step, thickness (nan before it forms).
+        for f in &self.models.films {
+            row.push(f.held.to_string());
+            row.push(num(f.thickness(self.clock.time).unwrap_or(f64::NAN)));
         }
     }
 

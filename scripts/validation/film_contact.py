@@ -1,0 +1,77 @@
+"""Whether the liquid film between a gas body and an outer liquid is still there, from a run's
+snapshots (docs/validation/seed-cases.md, "The water film"; src/film.rs).
+
+The stats' interface counts see a gas particle and an oil particle as neighbours within
+r_e = 2.1 d_p, that is across a film one particle thick: they cannot tell an intact film of one
+layer from a ruptured one. Here a gas particle is in bare contact with the outer liquid when a
+particle of it lies within 1.5 d_p (next to it, with no layer between), and on the body's
+surface when any liquid particle does. The film is open once a tenth of the surface is in bare
+contact.
+
+usage: scripts/.venv/bin/python scripts/validation/film_contact.py RUN... [--gas bubble]
+       [--outside oil] [--every N]
+  prints, per snapshot, the time, the gas surface particles, those in bare contact and their
+  share; then the first time the share exceeds 0.1.
+"""
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/: mpsflow_post
+from mpsflow_post import io  # noqa: E402
+
+OPEN = 0.1  # share of the gas surface in bare contact at which the film is open
+REACH = 1.5  # bare contact and surface: another particle within this many d_p
+
+
+def contact(snap, gas, outside, dp):
+    """(surface, bare) counts of the gas body's particles in one snapshot."""
+    import numpy as np
+    fl, pos = snap.fluid, snap.position
+    g = pos[fl == gas]
+    if len(g) == 0:
+        return 0, 0
+    liquid = (fl >= 0) & (fl != gas) & (snap.kind == io.FLUID)
+    lo, hi = g.min(axis=0) - 2 * dp, g.max(axis=0) + 2 * dp
+    near = liquid & np.all((pos >= lo) & (pos <= hi), axis=1)
+    lp, lf = pos[near], fl[near]
+    reach2 = (REACH * dp) ** 2
+    surface = np.zeros(len(g), bool)
+    bare = np.zeros(len(g), bool)
+    for s in range(0, len(g), 256):
+        d2 = ((g[s:s + 256, None, :] - lp[None, :, :]) ** 2).sum(axis=2)
+        close = d2 < reach2
+        surface[s:s + 256] = close.any(axis=1)
+        bare[s:s + 256] = (close & (lf == outside)[None, :]).any(axis=1)
+    return int(surface.sum()), int(bare.sum())
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+")
+    ap.add_argument("--gas", default="bubble")
+    ap.add_argument("--outside", default="oil")
+    ap.add_argument("--every", type=int, default=1, help="every N-th snapshot")
+    a = ap.parse_args()
+    for run in a.runs:
+        c = io.case(Path(run))
+        dp = io.spacing(c)
+        gas, outside = io.fluid_index(c, a.gas), io.fluid_index(c, a.outside)
+        print(f"{Path(run).name}: gas {a.gas}, outside {a.outside}, d_p = {dp * 1e3:g} mm")
+        print("  time [s]  surface  bare  share")
+        opened = None
+        paths = io.snapshot_paths(run)
+        for k, p in enumerate(paths):
+            if k % a.every and k != len(paths) - 1:
+                continue
+            snap = io.Snapshot(p, ("position", "fluid", "kind"))
+            surf, bare = contact(snap, gas, outside, dp)
+            share = bare / surf if surf else 0.0
+            print(f"  {snap.time:8.3f}  {surf:7d}  {bare:4d}  {share:5.3f}")
+            if opened is None and share > OPEN:
+                opened = snap.time
+        when = f"t = {opened:.3f} s" if opened is not None else "not by the last snapshot"
+        print(f"  the film is open (bare contact > {OPEN:g} of the surface): {when}")
+
+
+main()
