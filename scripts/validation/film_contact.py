@@ -6,12 +6,14 @@ r_e = 2.1 d_p, that is across a film one particle thick: they cannot tell an int
 layer from a ruptured one. Here a gas particle is in bare contact with the outer liquid when a
 particle of it lies within 1.5 d_p (next to it, with no layer between), and on the body's
 surface when any liquid particle does. The film is open once a tenth of the surface is in bare
-contact.
+contact. The film's particles are counted as `[[film]]` finds them (src/film.rs): particles
+of the film's liquid with gas and outside liquid within r_e whose w-weighted mean offsets point
+away from each other.
 
 usage: scripts/.venv/bin/python scripts/validation/film_contact.py RUN... [--gas bubble]
-       [--outside oil] [--every N]
-  prints, per snapshot, the time, the gas surface particles, those in bare contact and their
-  share; then the first time the share exceeds 0.1.
+       [--outside oil] [--film water] [--every N]
+  prints, per snapshot, the time, the gas surface particles, those in bare contact, their
+  share and the film's particles; then the first time the share exceeds 0.1.
 """
 import argparse
 import sys
@@ -46,19 +48,45 @@ def contact(snap, gas, outside, dp):
     return int(surface.sum()), int(bare.sum())
 
 
+def film_particles(snap, film, gas, outside, re):
+    """Particles of `film` with `gas` and `outside` within re on opposite sides."""
+    import numpy as np
+    fl, pos = snap.fluid, snap.position
+    g = pos[fl == gas]
+    if len(g) == 0:
+        return 0
+    lo, hi = g.min(axis=0) - re, g.max(axis=0) + re
+    box = np.all((pos >= lo) & (pos <= hi), axis=1) & (snap.kind == io.FLUID)
+    w, o = pos[box & (fl == film)], pos[box & (fl == outside)]
+    count = 0
+    for s in range(0, len(w), 256):
+        x = w[s:s + 256, None, :]
+        offsets = []
+        for other in (g, o):
+            d = other[None, :, :] - x
+            r = np.sqrt((d ** 2).sum(axis=2))
+            wt = np.where((r < re) & (r > 0), re / np.maximum(r, 1e-300) - 1, 0.0)
+            offsets.append(((d * wt[:, :, None]).sum(axis=1), wt.sum(axis=1)))
+        (cg, wg), (co, wo) = offsets
+        count += int(((wg > 0) & (wo > 0) & ((cg * co).sum(axis=1) < 0)).sum())
+    return count
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+")
     ap.add_argument("--gas", default="bubble")
     ap.add_argument("--outside", default="oil")
+    ap.add_argument("--film", default="water", help="the film's liquid")
     ap.add_argument("--every", type=int, default=1, help="every N-th snapshot")
     a = ap.parse_args()
     for run in a.runs:
         c = io.case(Path(run))
         dp = io.spacing(c)
         gas, outside = io.fluid_index(c, a.gas), io.fluid_index(c, a.outside)
+        film, re = io.fluid_index(c, a.film), io.support_radius(c)
         print(f"{Path(run).name}: gas {a.gas}, outside {a.outside}, d_p = {dp * 1e3:g} mm")
-        print("  time [s]  surface  bare  share")
+        print(f"  time [s]  surface  bare  share  film ({a.film})")
         opened = None
         paths = io.snapshot_paths(run)
         for k, p in enumerate(paths):
@@ -67,7 +95,8 @@ def main():
             snap = io.Snapshot(p, ("position", "fluid", "kind"))
             surf, bare = contact(snap, gas, outside, dp)
             share = bare / surf if surf else 0.0
-            print(f"  {snap.time:8.3f}  {surf:7d}  {bare:4d}  {share:5.3f}")
+            nf = film_particles(snap, film, gas, outside, re)
+            print(f"  {snap.time:8.3f}  {surf:7d}  {bare:4d}  {share:5.3f}  {nf:5d}")
             if opened is None and share > OPEN:
                 opened = snap.time
         when = f"t = {opened:.3f} s" if opened is not None else "not by the last snapshot"
