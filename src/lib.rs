@@ -18,6 +18,7 @@ pub mod multiphase;
 pub mod neighbor;
 pub mod output;
 pub mod particles;
+pub mod placement;
 pub use config::preset;
 pub mod pressure;
 pub mod scene;

@@ -188,7 +188,7 @@ impl<const D: usize> CellGrid<D> {
         }
         self.fill.clear();
         self.fill.extend_from_slice(&self.start);
-        self.sorted.resize(pos.len(), 0);
+        crate::placement::resize(&mut self.sorted, pos.len(), 0);
         for (i, &c) in self.cell_of.iter().enumerate() {
             self.sorted[self.fill[c as usize] as usize] = i as u32;
             self.fill[c as usize] += 1;
@@ -381,7 +381,7 @@ pub fn build_list<const D: usize>(
     let r2 = radius * radius;
     let nchunk = n_owned.div_ceil(ROWS);
     list.chunks.resize_with(nchunk, Vec::new);
-    list.bounds.resize(n_owned, [0, 0]);
+    crate::placement::resize(&mut list.bounds, n_owned, [0, 0]);
     let pairs: usize = list
         .chunks
         .par_iter_mut()

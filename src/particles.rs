@@ -61,19 +61,18 @@ impl<const D: usize> Particles<D> {
             .count()
     }
 
-    /// Reorders the owned particles: new index i holds old particle perm[i].
-    pub fn permute(&mut self, perm: &[usize]) {
-        fn apply<T: Copy>(v: &mut [T], perm: &[usize]) {
-            let old: Vec<T> = perm.iter().map(|&p| v[p]).collect();
-            v[..old.len()].copy_from_slice(&old);
-        }
-        apply(&mut self.pos, perm);
-        apply(&mut self.vel, perm);
-        apply(&mut self.pressure, perm);
-        apply(&mut self.fluid, perm);
-        apply(&mut self.kind, perm);
-        apply(&mut self.id, perm);
-        apply(&mut self.partner, perm);
+    /// Reorders the owned particles (no ghosts may be held): new index i holds old
+    /// particle perm[i]. The arrays get fresh storage with room for `cap` particles,
+    /// first written by the rayon threads (`placement`).
+    pub fn permute(&mut self, perm: &[usize], cap: usize) {
+        use crate::placement::gather;
+        self.pos = gather(&self.pos, perm, cap);
+        self.vel = gather(&self.vel, perm, cap);
+        self.pressure = gather(&self.pressure, perm, cap);
+        self.fluid = gather(&self.fluid, perm, cap);
+        self.kind = gather(&self.kind, perm, cap);
+        self.id = gather(&self.id, perm, cap);
+        self.partner = gather(&self.partner, perm, cap);
     }
 
     /// Drops the ghosts, keeping the owned particles.

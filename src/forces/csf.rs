@@ -37,7 +37,7 @@ impl<const D: usize> CsfForce<D> {
     pub fn fused_for(&mut self, n_owned: usize) -> &mut [Vector<D>] {
         let k = self.model.energies.len();
         self.fused.clear();
-        self.fused.resize(n_owned * k, Vector::<D>::zeros());
+        crate::placement::resize(&mut self.fused, n_owned * k, Vector::<D>::zeros());
         &mut self.fused
     }
 
@@ -55,7 +55,7 @@ impl<const D: usize> CsfForce<D> {
         self.normals.resize(k, Vec::new());
         let fused = &self.fused;
         for (a, nv) in self.normals.iter_mut().enumerate() {
-            nv.resize(n, zero);
+            crate::placement::resize(nv, n, zero);
             nv[..n_owned]
                 .par_iter_mut()
                 .enumerate()

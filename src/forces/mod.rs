@@ -179,7 +179,7 @@ fn fused_prepare<const D: usize>(
     } = viscous;
     let (visc, friction, c_lap, re) = (*visc, &*friction, *c_lap, *re);
     acc.clear();
-    acc.resize(n, Vector::<D>::zeros());
+    crate::placement::resize(acc, n, Vector::<D>::zeros());
     acc.par_iter_mut()
         .zip(normals.par_chunks_mut(k))
         .enumerate()

@@ -34,8 +34,8 @@ impl<const D: usize> ExplicitForce<D> for PotentialForce<D> {
     fn prepare(&mut self, v: &ParticleView<'_, D>) {
         let t = &self.model;
         let (pos, kind, fluid, list) = (v.pos, v.kind, v.fluid, v.list);
-        self.band.resize(pos.len(), 0.0);
-        self.sigma.resize(pos.len(), 0.0);
+        crate::placement::resize(&mut self.band, pos.len(), 0.0);
+        crate::placement::resize(&mut self.sigma, pos.len(), 0.0);
         self.band[..v.n_owned]
             .par_iter_mut()
             .zip(self.sigma[..v.n_owned].par_iter_mut())

@@ -53,7 +53,7 @@ impl<const D: usize> ExplicitForce<D> for ViscousForce<D> {
     fn prepare(&mut self, v: &ParticleView<'_, D>) {
         let mut acc = std::mem::take(&mut self.acc);
         acc.clear();
-        acc.resize(v.n_owned, Vector::<D>::zeros());
+        crate::placement::resize(&mut acc, v.n_owned, Vector::<D>::zeros());
         acc.par_iter_mut()
             .enumerate()
             .with_min_len(MIN_LEN)

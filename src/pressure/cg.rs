@@ -189,11 +189,12 @@ fn solve_fused<R: Reduce>(
     let n = a.nrows();
     let n_ext = x.len();
     let mut st = CgStats::default();
-    ws.r.resize(n, 0.0);
-    ws.p.resize(n_ext, 0.0);
-    ws.q.resize(n, 0.0);
+    crate::placement::resize(&mut ws.r, n, 0.0);
+    crate::placement::resize(&mut ws.p, n_ext, 0.0);
+    crate::placement::resize(&mut ws.q, n, 0.0);
     ws.inv_d.clear();
-    ws.inv_d.extend(a.diag.iter().map(|d| 1.0 / d));
+    crate::placement::reserve(&mut ws.inv_d, n, 0.0);
+    ws.inv_d.par_extend(a.diag.par_iter().map(|d| 1.0 / d));
     let t_coarse = Instant::now();
     let coarse = match boxes {
         Some(bx) => GlobalCoarse::new(a, bx, sys.n_bound, sys.comm, n_ext, &mut refresh),

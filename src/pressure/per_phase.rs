@@ -109,9 +109,9 @@ impl PerPhase {
         let n_all = inp.pos.len();
         let nc = self.classes();
         self.weight.clear();
-        self.weight.resize(n_all * nc, 0.0);
+        crate::placement::resize(&mut self.weight, n_all * nc, 0.0);
         self.code.clear();
-        self.code.resize(n_all, NO_CLASS as u64);
+        crate::placement::resize(&mut self.code, n_all, NO_CLASS as u64);
         let class = &self.class;
         self.weight[..n_owned * nc]
             .par_chunks_mut(nc.max(1))
@@ -354,7 +354,7 @@ impl PpeSystem {
         pp.primary.clear();
         pp.primary.extend(pp.code.iter().map(|&c| (c & 0xff) as u8));
         pp.extra_first.clear();
-        pp.extra_first.resize(n_all, u32::MAX);
+        crate::placement::resize(&mut pp.extra_first, n_all, u32::MAX);
         pp.extra.clear();
         pp.nprimary = self.particle_of.len();
         let mut row_class = std::mem::take(&mut pp.row_class);

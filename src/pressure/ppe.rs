@@ -120,8 +120,9 @@ pub(crate) struct RowsChunk {
 /// `row(r, cols, vals)` appends row r's off-diagonal entries and returns its diagonal and
 /// right-hand side; `bound(r)` is at least their number. The chunks are made a window at a
 /// time (an eighth of them, at most 64, at least one per thread) and copied into the matrix,
-/// then freed, so that beside the matrix only a window's entries are held; the matrix's
-/// arrays are reserved once at the bound (the pages past its entries are never touched).
+/// then freed, so that beside the matrix only a window's entries are held. The matrix's
+/// arrays grow as they fill; storage that grew is then placed afresh with a sixteenth of
+/// room (`placement`), so the next steps fill it in place.
 pub(crate) fn fill_rows<F>(
     matrix: &mut CsrMatrix,
     rhs: &mut Vec<f64>,
@@ -155,18 +156,19 @@ pub(crate) fn fill_rows<F>(
         c
     };
     let m = matrix;
-    let entries: usize = (0..nrows).into_par_iter().map(&bound).sum();
+    let caps = (
+        m.row_ptr.capacity(),
+        m.cols.capacity(),
+        m.vals.capacity(),
+        m.diag.capacity(),
+        rhs.capacity(),
+    );
     m.row_ptr.clear();
-    m.row_ptr.reserve_exact(nrows + 1);
     m.row_ptr.push(0);
     m.cols.clear();
-    m.cols.reserve_exact(entries);
     m.vals.clear();
-    m.vals.reserve_exact(entries);
     m.diag.clear();
-    m.diag.reserve_exact(nrows);
     rhs.clear();
-    rhs.reserve_exact(nrows);
     let chunks = nrows.div_ceil(CHUNK);
     let window = (chunks / 8)
         .max(rayon::current_num_threads())
@@ -188,6 +190,13 @@ pub(crate) fn fill_rows<F>(
             rhs.extend_from_slice(&c.rhs);
         }
     }
+    // Storage that grew in the copy above is placed afresh (first touch by the threads
+    // that stream it in the CG); the next steps fill it in place.
+    crate::placement::replace_if_grown(&mut m.row_ptr, caps.0, 0);
+    crate::placement::replace_if_grown(&mut m.cols, caps.1, 0);
+    crate::placement::replace_if_grown(&mut m.vals, caps.2, 0.0);
+    crate::placement::replace_if_grown(&mut m.diag, caps.3, 0.0);
+    crate::placement::replace_if_grown(rhs, caps.4, 0.0);
 }
 
 /// The source of particle i's row (seed eq. 9; Tanaka & Masunaga 2010): the divergence
@@ -267,7 +276,7 @@ impl PpeSystem {
     pub(crate) fn number_rows<const D: usize>(&mut self, inp: &PpeInputs<'_, D>, n_owned: usize) {
         let n_all = inp.pos.len();
         self.row_of.clear();
-        self.row_of.resize(n_all, u32::MAX);
+        crate::placement::resize(&mut self.row_of, n_all, u32::MAX);
         self.particle_of.clear();
         for i in 0..n_owned {
             if is_unknown(inp.kind[i], inp.surface[i]) {

@@ -364,7 +364,7 @@ impl PressureStep {
         let n_all = pos.len();
         let mut cp = std::mem::take(&mut pp.class_p);
         cp.clear();
-        cp.resize(n_all * nc, 0.0);
+        crate::placement::resize(&mut cp, n_all * nc, 0.0);
         for j in (0..n_all).filter(|&j| kind[j] == Kind::Wall) {
             for c in 0..nc {
                 cp[j * nc + c] = pp.wall_pressure(&self.x, pres[j], j, c as u8, clamp);

@@ -156,36 +156,43 @@ impl<const D: usize> State<D> {
     /// Sizes the per-particle fields for owned + ghost particles after a new ghost layer:
     /// density and viscosity from each particle's fluid, the rest kept or zeroed.
     pub(crate) fn fit_fields(&mut self) {
+        use crate::placement::{reserve, resize};
         let n = self.p.len();
         let ph = &self.phases;
-        self.rho.clear();
         let fluid = &self.p.fluid;
+        self.rho.clear();
+        reserve(&mut self.rho, n, 0.0);
         self.rho
-            .extend(fluid.iter().map(|&f| ph.density[f.max(0) as usize]));
+            .par_extend(fluid.par_iter().map(|&f| ph.density[f.max(0) as usize]));
         if ph.wall_smoothing {
             self.rho0.clear();
-            self.rho0.extend_from_slice(&self.rho);
+            reserve(&mut self.rho0, n, 0.0);
+            self.rho0.par_extend(self.rho.par_iter().copied());
         }
         self.mu.clear();
-        self.mu.extend(
+        reserve(&mut self.mu, n, 0.0);
+        self.mu.par_extend(
             fluid
-                .iter()
+                .par_iter()
                 .map(|&f| ph.dynamic_viscosity[f.max(0) as usize]),
         );
-        self.nd.resize(n, 0.0);
-        self.div.resize(n, 0.0);
-        self.surface.resize(n, false);
-        self.scratch.resize(n, Vector::<D>::zeros());
-        self.scratch_dx.resize(n, Vector::<D>::zeros());
+        resize(&mut self.nd, n, 0.0);
+        resize(&mut self.div, n, 0.0);
+        resize(&mut self.surface, n, false);
+        resize(&mut self.scratch, n, Vector::<D>::zeros());
+        resize(&mut self.scratch_dx, n, Vector::<D>::zeros());
     }
 
     /// Sorts the owned particles by cell for memory locality (ghosts are dropped first;
     /// `Domain::layout` rebuilds them and the fields).
+    /// The arrays get fresh storage placed by first touch, with room for as many
+    /// particles as were held with the ghosts.
     pub(crate) fn reorder(&mut self) {
+        let held = self.p.len();
         self.p.truncate_to_owned();
         let grid = CellGrid::build(&self.p.pos, &self.p.id, self.re);
         let perm = grid.cell_order(self.p.n_owned);
-        self.p.permute(&perm);
+        self.p.permute(&perm, held);
     }
 
     /// Phase 6, wall density: the smoothed density (multiphase.rs) of the owned wall

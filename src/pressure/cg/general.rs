@@ -105,10 +105,10 @@ pub fn solve_with<R: Reduce>(
     let n = a.nrows();
     let n_ext = x.len();
     let mut st = CgStats::default();
-    ws.r.resize(n, 0.0);
-    ws.z.resize(n, 0.0);
-    ws.p.resize(n_ext, 0.0);
-    ws.q.resize(n, 0.0);
+    crate::placement::resize(&mut ws.r, n, 0.0);
+    crate::placement::resize(&mut ws.z, n, 0.0);
+    crate::placement::resize(&mut ws.p, n_ext, 0.0);
+    crate::placement::resize(&mut ws.q, n, 0.0);
     let CgWork { r, p, q, z, .. } = ws;
     {
         let xs: &[f64] = x;
