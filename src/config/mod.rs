@@ -441,7 +441,7 @@ mod tests {
             ),
             (
                 "region.0.shape=\"cone\"",
-                "unknown variant `cone`, expected one of `box`, `sphere`, `ellipsoid`, `cylinder`, `half_space`\nin `region.shape`",
+                "unknown variant `cone`, expected one of `box`, `sphere`, `hemisphere`, `ellipsoid`, `cylinder`, `half_space`\nin `region.shape`",
             ),
             (
                 "walls.slip=[\"+w\"]",

@@ -11,6 +11,9 @@ choice! {
         Box = "box",
         /// `center`, `radius`.
         Sphere = "sphere",
+        /// `center` (of the flat face), `radius`: the upper half of a sphere, its flat face
+        /// down, as a cup's gas at its release.
+        Hemisphere = "hemisphere",
         /// `center`, `radii` (axis-aligned semi-axes).
         Ellipsoid = "ellipsoid",
         /// `center` (of the base), `radius`, `height`; axis along the vertical.
@@ -24,7 +27,7 @@ choice! {
 #[serde(deny_unknown_fields)]
 pub struct Region {
     pub fluid: String,
-    /// "box" | "sphere" | "ellipsoid" | "cylinder" | "half_space"
+    /// "box" | "sphere" | "hemisphere" | "ellipsoid" | "cylinder" | "half_space"
     pub shape: ShapeKind,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lo: Option<Vec<f64>>,
@@ -50,7 +53,7 @@ impl ShapeKind {
     fn keys(self) -> &'static [&'static str] {
         match self {
             ShapeKind::Box => &["lo", "hi"],
-            ShapeKind::Sphere => &["center", "radius"],
+            ShapeKind::Sphere | ShapeKind::Hemisphere => &["center", "radius"],
             ShapeKind::Ellipsoid => &["center", "radii"],
             ShapeKind::Cylinder => &["center", "radius", "height"],
             ShapeKind::HalfSpace => &["point", "normal"],
@@ -132,6 +135,10 @@ impl Region {
                 center: vec_of(&self.center, "center")?,
                 radius: pos(self.radius, "radius")?,
             },
+            ShapeKind::Hemisphere => Shape::Hemisphere {
+                center: vec_of(&self.center, "center")?,
+                radius: pos(self.radius, "radius")?,
+            },
             ShapeKind::Ellipsoid => {
                 let radii = vec_of(&self.radii, "radii")?;
                 if radii.iter().any(|&x| x <= 0.0) {
@@ -179,6 +186,12 @@ pub enum Shape {
         center: Vec<f64>,
         radius: f64,
     },
+    /// The half of a sphere above its centre along the vertical: `center` is the centre of
+    /// the flat face, which faces down.
+    Hemisphere {
+        center: Vec<f64>,
+        radius: f64,
+    },
     /// Axis-aligned semi-axes.
     Ellipsoid {
         center: Vec<f64>,
@@ -204,6 +217,10 @@ impl Shape {
             Shape::Box { lo, hi } => (0..d).all(|k| x[k] >= lo[k] && x[k] <= hi[k]),
             Shape::Sphere { center, radius } => {
                 (0..d).map(|k| (x[k] - center[k]).powi(2)).sum::<f64>() <= radius * radius
+            }
+            Shape::Hemisphere { center, radius } => {
+                x[d - 1] >= center[d - 1]
+                    && (0..d).map(|k| (x[k] - center[k]).powi(2)).sum::<f64>() <= radius * radius
             }
             Shape::Ellipsoid { center, radii } => {
                 (0..d)
@@ -236,6 +253,15 @@ impl Shape {
             ),
             Shape::Sphere { center, radius } => (
                 (0..d).map(|k| (center[k] - radius).max(dlo[k])).collect(),
+                (0..d).map(|k| (center[k] + radius).min(dhi[k])).collect(),
+            ),
+            Shape::Hemisphere { center, radius } => (
+                (0..d)
+                    .map(|k| {
+                        let below = if k == d - 1 { 0.0 } else { *radius };
+                        (center[k] - below).max(dlo[k])
+                    })
+                    .collect(),
                 (0..d).map(|k| (center[k] + radius).min(dhi[k])).collect(),
             ),
             Shape::Ellipsoid { center, radii } => (

@@ -499,7 +499,7 @@ mod tests {
     #[test]
     fn region_shapes_fill_their_volume() {
         let pi = std::f64::consts::PI;
-        let cases: [(&str, usize, f64); 8] = [
+        let cases: [(&str, usize, f64); 10] = [
             (
                 "shape = \"ellipsoid\"\ncenter = [0.5, 0.5]\nradii = [0.35, 0.2]",
                 2,
@@ -536,6 +536,16 @@ mod tests {
                 3,
                 pi * 0.0625 * 0.4,
             ),
+            (
+                "shape = \"hemisphere\"\ncenter = [0.5, 0.3]\nradius = 0.3",
+                2,
+                pi * 0.09 / 2.0,
+            ),
+            (
+                "shape = \"hemisphere\"\ncenter = [0.5, 0.5, 0.3]\nradius = 0.3",
+                3,
+                2.0 / 3.0 * pi * 0.027,
+            ),
         ];
         for (region, dim, exact) in cases {
             let case = case_with(region, dim);
@@ -551,6 +561,36 @@ mod tests {
                 100.0 * rel
             );
         }
+    }
+
+    #[test]
+    fn a_hemisphere_is_the_upper_half_with_its_flat_face_down() {
+        let case = case_with(
+            "shape = \"hemisphere\"\ncenter = [0.5, 0.4, 0.3]\nradius = 0.2",
+            3,
+        );
+        let s = local::build::<3>(&case, &crate::comm::Comm::serial()).unwrap();
+        let p = &s.particles;
+        let z: Vec<f64> = (0..p.n_owned)
+            .filter(|&i| p.kind[i] == Kind::Fluid)
+            .map(|i| p.pos[i][2])
+            .collect();
+        let (lo, hi) = z
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        assert!(
+            lo >= 0.3 && lo < 0.3 + 0.02,
+            "lowest site {lo}: the flat face at 0.3"
+        );
+        assert!(
+            hi > 0.5 - 0.02 && hi <= 0.5,
+            "highest site {hi}: the dome's top at 0.5"
+        );
+        let below = z.iter().filter(|&&x| x < 0.4).count();
+        assert!(
+            below > z.len() / 2,
+            "a dome holds most of its volume in its lower half"
+        );
     }
 
     #[test]

@@ -44,6 +44,9 @@ struct Curved {
     half_height: f64,
     /// The section's radius at the equator.
     equator: f64,
+    /// Whether the region ends at its equator below (a hemisphere's flat face): its bottom
+    /// layer is then a wide disc, never noted.
+    flat_base: bool,
 }
 
 impl Curved {
@@ -53,6 +56,13 @@ impl Curved {
                 centre: *center.last()?,
                 half_height: *radius,
                 equator: *radius,
+                flat_base: false,
+            }),
+            Shape::Hemisphere { center, radius } => Some(Curved {
+                centre: *center.last()?,
+                half_height: *radius,
+                equator: *radius,
+                flat_base: true,
             }),
             Shape::Ellipsoid { center, radii } => {
                 let d = radii.len();
@@ -60,6 +70,7 @@ impl Curved {
                     centre: *center.last()?,
                     half_height: radii[d - 1],
                     equator: radii[..d - 1].iter().copied().fold(f64::INFINITY, f64::min),
+                    flat_base: false,
                 })
             }
             _ => None,
@@ -75,7 +86,12 @@ impl Curved {
     /// The top and bottom layers' heights and their sections' radii, the centre at
     /// `centre`; None where no layer crosses the region.
     fn poles(&self, layers: &LayerHeights, centre: f64) -> Option<[(f64, f64); 2]> {
-        let (top, bottom) = layers.span(centre - self.half_height, centre + self.half_height)?;
+        let below = if self.flat_base {
+            0.0
+        } else {
+            self.half_height
+        };
+        let (top, bottom) = layers.span(centre - below, centre + self.half_height)?;
         Some([
             (top, self.section(centre, top)),
             (bottom, self.section(centre, bottom)),
@@ -83,7 +99,7 @@ impl Curved {
     }
 }
 
-/// A note for each sphere or ellipsoid whose top or bottom layer of sites is a disc of less
+/// A note for each sphere, hemisphere or ellipsoid whose top or bottom layer of sites is a disc of less
 /// than `THIN` spacings in radius, with the nearest centre height (within half a layer) that
 /// makes both of its pole discs at least `WIDE` spacings wide. Poles outside the domain are
 /// not noted.

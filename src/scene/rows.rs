@@ -104,6 +104,7 @@ fn run_of<const D: usize>(shape: &Shape, row: &Row<D>, a: i64, b: i64) -> Option
     let anchor = match shape {
         Shape::Box { lo, hi } => Some(0.5 * (lo[0] + hi[0])),
         Shape::Sphere { center, .. }
+        | Shape::Hemisphere { center, .. }
         | Shape::Ellipsoid { center, .. }
         | Shape::Cylinder { center, .. } => Some(center[0]),
         Shape::HalfSpace { .. } => None,
