@@ -579,7 +579,7 @@ mod tests {
             .iter()
             .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
         assert!(
-            lo >= 0.3 && lo < 0.3 + 0.02,
+            (0.3..0.3 + 0.02).contains(&lo),
             "lowest site {lo}: the flat face at 0.3"
         );
         assert!(

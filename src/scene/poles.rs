@@ -99,9 +99,9 @@ impl Curved {
     }
 }
 
-/// A note for each sphere, hemisphere or ellipsoid whose top or bottom layer of sites is a disc of less
-/// than `THIN` spacings in radius, with the nearest centre height (within half a layer) that
-/// makes both of its pole discs at least `WIDE` spacings wide. Poles outside the domain are
+/// A note for each sphere, hemisphere or ellipsoid whose top or bottom layer of sites is a
+/// disc of less than `THIN` spacings in radius, with the nearest centre height (within half
+/// a layer) that makes both of its pole discs at least `WIDE` spacings wide. Poles outside the domain are
 /// not noted.
 pub fn pole_notes(case: &Case) -> Vec<String> {
     let Ok(lattice) = case.lattice() else {
