@@ -52,8 +52,10 @@ def main(runs):
         g = io.gravity(case)
         fluids = {f["name"]: f for f in case["fluid"]}
         regions = case["region"]
-        sphere = next(r for r in regions if r.get("shape") == "sphere")
-        d_e = 2.0 * sphere["radius"]
+        sphere = next(r for r in regions if r.get("shape") in ("sphere", "hemisphere"))
+        # The volume-equivalent diameter (a hemisphere holds half its sphere's volume).
+        half = 0.5 if sphere["shape"] == "hemisphere" else 1.0
+        d_e = 2.0 * sphere["radius"] * half ** (1 / 3)
         centre = sphere["center"]
         # The liquid the bubble starts in: the last box region holding the sphere's centre.
         box = [r for r in regions if r is not sphere and inside(r, centre)][-1]
