@@ -19,11 +19,11 @@ use rayon::prelude::*;
 /// Elements per parallel task when touching storage: at least one 4 KiB page of f64.
 const TOUCH_LEN: usize = 1024;
 
-/// Spare room given to fresh storage, as a fraction of the length it must hold (1/16): the
+/// Spare room given to fresh storage, as a fraction of the length it must hold (1/32): the
 /// owned and ghost counts move by a few percent from step to step, and a growth within the
 /// room keeps the placed pages.
 fn room(n: usize) -> usize {
-    n + n / 16 + 64
+    n + n / 32 + 64
 }
 
 /// Fresh storage for `src`'s elements followed by `extra` copies of `fill` (the length is
@@ -94,7 +94,7 @@ mod tests {
         resize(&mut a, 5000, -1.0);
         b.resize(5000, -1.0);
         assert_eq!(a, b);
-        assert!(a.capacity() >= 5000 + 5000 / 16);
+        assert!(a.capacity() >= 5000 + 5000 / 32);
         resize(&mut a, 3, 7.0);
         b.resize(3, 7.0);
         assert_eq!(a, b);

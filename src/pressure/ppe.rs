@@ -120,9 +120,10 @@ pub(crate) struct RowsChunk {
 /// `row(r, cols, vals)` appends row r's off-diagonal entries and returns its diagonal and
 /// right-hand side; `bound(r)` is at least their number. The chunks are made a window at a
 /// time (an eighth of them, at most 64, at least one per thread) and copied into the matrix,
-/// then freed, so that beside the matrix only a window's entries are held. The matrix's
-/// arrays grow as they fill; storage that grew is then placed afresh with a sixteenth of
-/// room (`placement`), so the next steps fill it in place.
+/// then freed, so that beside the matrix only a window's entries are held. The first fill
+/// counts the entries first and places that much storage with a thirty-second of room
+/// (`placement`); later fills go in place, and storage that had to grow in one is placed
+/// afresh after it.
 pub(crate) fn fill_rows<F>(
     matrix: &mut CsrMatrix,
     rhs: &mut Vec<f64>,
@@ -170,6 +171,37 @@ pub(crate) fn fill_rows<F>(
     m.diag.clear();
     rhs.clear();
     let chunks = nrows.div_ceil(CHUNK);
+    if caps.1 == 0 && nrows > 0 {
+        // The first fill: count the entries (one pass of the rows, values dropped) and place
+        // exactly that much storage, rather than growing it and placing a copy.
+        let nnz: usize = (0..chunks)
+            .into_par_iter()
+            .map(|ch| {
+                let (lo, hi) = (ch * CHUNK, ((ch + 1) * CHUNK).min(nrows));
+                let (mut cols, mut vals) = (Vec::new(), Vec::new());
+                (lo..hi)
+                    .map(|r| {
+                        cols.clear();
+                        vals.clear();
+                        row(r, &mut cols, &mut vals);
+                        cols.len()
+                    })
+                    .sum::<usize>()
+            })
+            .sum();
+        crate::placement::reserve(&mut m.cols, nnz, 0);
+        crate::placement::reserve(&mut m.vals, nnz, 0.0);
+        crate::placement::reserve(&mut m.row_ptr, nrows + 1, 0);
+        crate::placement::reserve(&mut m.diag, nrows, 0.0);
+        crate::placement::reserve(rhs, nrows, 0.0);
+    }
+    let caps = (
+        m.row_ptr.capacity(),
+        m.cols.capacity(),
+        m.vals.capacity(),
+        m.diag.capacity(),
+        rhs.capacity(),
+    );
     let window = (chunks / 8)
         .max(rayon::current_num_threads())
         .clamp(1, WINDOW);
