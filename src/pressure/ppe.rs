@@ -157,13 +157,7 @@ pub(crate) fn fill_rows<F>(
         c
     };
     let m = matrix;
-    let caps = (
-        m.row_ptr.capacity(),
-        m.cols.capacity(),
-        m.vals.capacity(),
-        m.diag.capacity(),
-        rhs.capacity(),
-    );
+    let first_fill = m.cols.capacity() == 0;
     m.row_ptr.clear();
     m.row_ptr.push(0);
     m.cols.clear();
@@ -171,7 +165,7 @@ pub(crate) fn fill_rows<F>(
     m.diag.clear();
     rhs.clear();
     let chunks = nrows.div_ceil(CHUNK);
-    if caps.1 == 0 && nrows > 0 {
+    if first_fill && nrows > 0 {
         // The first fill: count the entries (one pass of the rows, values dropped) and place
         // exactly that much storage, rather than growing it and placing a copy.
         let nnz: usize = (0..chunks)
