@@ -66,7 +66,11 @@ impl<const D: usize> Particles<D> {
     /// first written by the rayon threads (`placement`).
     pub fn permute(&mut self, perm: &[usize], cap: usize) {
         use crate::placement::gather;
-        debug_assert_eq!(perm.len(), self.len(), "permute: the ghosts must be dropped first");
+        debug_assert_eq!(
+            perm.len(),
+            self.len(),
+            "permute: the ghosts must be dropped first"
+        );
         self.pos = gather(&self.pos, perm, cap);
         self.vel = gather(&self.vel, perm, cap);
         self.pressure = gather(&self.pressure, perm, cap);
