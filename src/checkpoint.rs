@@ -32,6 +32,8 @@ pub struct Checkpoint {
     pub next_output: f64,
     pub next_checkpoint: f64,
     pub acceleration_max: f64,
+    /// The part of `acceleration_max` over gas particles (absent from older checkpoints).
+    pub acceleration_max_gas: Option<f64>,
     /// When each film of the case formed (NaN: not yet).
     pub film_formed: Vec<f64>,
     pub snapshots: u64,
@@ -126,6 +128,7 @@ impl Checkpoint {
         let next_output = attr_f64("next_output")?;
         let next_checkpoint = attr_f64("next_checkpoint")?;
         let acceleration_max = attr_f64("acceleration_max").unwrap_or(0.0);
+        let acceleration_max_gas = attr_f64("acceleration_max_gas").ok();
         let snapshots = attr_u64("snapshots")?;
         let film_formed: Vec<f64> = (0..)
             .map_while(|k| attr_f64(&format!("film_formed_{k}")).ok())
@@ -165,6 +168,7 @@ impl Checkpoint {
             next_output,
             next_checkpoint,
             acceleration_max,
+            acceleration_max_gas,
             film_formed,
             snapshots,
             area0,

@@ -20,6 +20,10 @@ pub struct DtLimits {
     /// when unset or at rest).
     pub acceleration: f64,
     pub dt_max: f64,
+    /// Whether a gas particle is the fastest (the CFL limit's) and the one with the largest
+    /// acceleration (the acceleration limit's), for `binding`.
+    pub gas_fastest: bool,
+    pub gas_accelerated: bool,
 }
 
 /// The capillary time-step limit of a case (before the `time.capillary` factor): the
@@ -102,6 +106,8 @@ impl DtLimits {
             capillary: t.capillary * capillary_time,
             acceleration: inf,
             dt_max: t.dt_max(),
+            gas_fastest: false,
+            gas_accelerated: false,
         }
     }
 
@@ -125,19 +131,28 @@ impl DtLimits {
             .min(self.dt_max)
     }
 
-    /// Which limit sets dt.
+    /// Which limit sets dt; the CFL and acceleration limits say where a gas particle sets
+    /// them (\"CFL, gas\").
     pub fn binding(&self) -> &'static str {
         let dt = self.dt();
         if dt == self.dt_max {
             "dt_max"
         } else if dt == self.cfl {
-            "CFL"
+            if self.gas_fastest {
+                "CFL, gas"
+            } else {
+                "CFL"
+            }
         } else if dt == self.viscous {
             "viscous"
         } else if dt == self.capillary {
             "capillary"
         } else if dt == self.acceleration {
-            "acceleration"
+            if self.gas_accelerated {
+                "acceleration, gas"
+            } else {
+                "acceleration"
+            }
         } else {
             "body force"
         }
@@ -147,6 +162,22 @@ impl DtLimits {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_binding_limit_says_whether_the_gas_sets_it() {
+        let t: TimeCfg = toml::from_str("end = 1.0\nacceleration = 0.15").expect("[time]");
+        // d_p = 1 mm, 2 m/s: CFL 0.2 x 1e-3 / 2 = 1e-4 s, below the others.
+        let mut l = DtLimits::new(&t, 1e-3, 1.0, 2.0, 1e-6, 9.81);
+        assert_eq!(l.binding(), "CFL");
+        l.gas_fastest = true;
+        assert_eq!(l.binding(), "CFL, gas");
+        // 1e5 m/s^2: 0.15 sqrt(1e-3 / 1e5) = 1.5e-5 s.
+        let mut a = l.with_acceleration(&t, 1e-3, 1e5);
+        assert!((a.dt() - 1.5e-5).abs() < 1e-18, "{}", a.dt());
+        assert_eq!(a.binding(), "acceleration");
+        a.gas_accelerated = true;
+        assert_eq!(a.binding(), "acceleration, gas");
+    }
 
     #[test]
     fn the_viscous_limit_takes_the_pair_viscosity_of_half_a_neighbourhood() {

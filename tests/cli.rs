@@ -862,6 +862,17 @@ fn the_run_reaches_time_end_without_a_sliver_of_a_step() {
         assert!(*d >= 0.5 * full, "step {k}: dt {d} after {full}");
     }
     assert!((dt[n - 1] - 5.5e-4).abs() < 1e-12 && (dt[n - 2] - 5.5e-4).abs() < 1e-12);
+    // The summary counts the steps by the limit that set them: nine of dt_max, the last
+    // two cut to reach the end.
+    let summary: toml::Table =
+        toml::from_str(&std::fs::read_to_string(out.join("summary.toml")).expect("summary.toml"))
+            .expect("summary.toml parses");
+    let limits = summary["step_limits"].as_table().expect("step_limits");
+    let steps = |k: &str| limits[k]["steps"].as_integer().expect("steps");
+    let secs = |k: &str| limits[k]["simulated_seconds"].as_float().expect("seconds");
+    assert_eq!(limits.len(), 2, "{limits:?}");
+    assert_eq!((steps("dt_max"), steps("end")), (9, 2));
+    assert!((secs("dt_max") - 9e-3).abs() < 1e-12 && (secs("end") - 1.1e-3).abs() < 1e-12);
 }
 
 #[test]

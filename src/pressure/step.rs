@@ -50,8 +50,9 @@ pub(crate) struct PressureStep {
     /// Negative pressures are set to zero (`pressure.clamp_negative`).
     pub(crate) clamp_negative: bool,
     /// The largest velocity change of an owned fluid particle in the last correction, over
-    /// its step [m/s^2] (this rank's; the acceleration limit of the step).
-    pub(crate) accel_max: f64,
+    /// its step [m/s^2] (this rank's; the acceleration limit of the step), over the
+    /// liquids' particles and over the gas's.
+    pub(crate) accel_max: [f64; 2],
 }
 
 /// What the pressure step reads of the particle state.
@@ -261,6 +262,7 @@ impl PressureStep {
             rho,
             surface,
             scratch,
+            gas,
         } = state;
         timers.time(Phase::Correct, || {
             self.scatter_pressure(self.clamp_negative, comm, dom.halo, walls, p, rho);
@@ -291,13 +293,20 @@ impl PressureStep {
                     };
                 });
             let (vel, pos) = (&mut p.vel[..n_owned], &mut p.pos[..n_owned]);
-            let mut du2 = 0.0f64;
-            for ((v, x), du) in vel.iter_mut().zip(pos.iter_mut()).zip(&scratch[..n_owned]) {
+            let fluid = &p.fluid[..n_owned];
+            let mut du2 = [0.0f64; 2];
+            for (((v, x), du), (&k, &f)) in vel
+                .iter_mut()
+                .zip(pos.iter_mut())
+                .zip(&scratch[..n_owned])
+                .zip(kind.iter().zip(fluid))
+            {
                 *v += du;
                 *x += du * dt;
-                du2 = du2.max(du.norm_squared());
+                let g = usize::from(k == Kind::Fluid && gas[f as usize]);
+                du2[g] = du2[g].max(du.norm_squared());
             }
-            self.accel_max = du2.sqrt() / dt;
+            self.accel_max = du2.map(|d| d.sqrt() / dt);
         });
     }
 
@@ -455,6 +464,8 @@ pub(crate) struct CorrectState<'a, const D: usize> {
     pub(crate) rho: &'a [f64],
     pub(crate) surface: &'a [bool],
     pub(crate) scratch: &'a mut [Vector<D>],
+    /// Whether each fluid is a gas (`Phases::gas`).
+    pub(crate) gas: &'a [bool],
 }
 
 /// The hydrostatic extrapolation of the dummies' pressures: each owned dummy's wall

@@ -31,6 +31,9 @@ pub(crate) struct Diagnostics {
     /// [bytes] (0 where the system does not say).
     pub(crate) startup_seconds: f64,
     pub(crate) startup_peak_bytes: f64,
+    /// Steps of this run and their simulated seconds, by the limit that set their length
+    /// (`DtLimits::binding`, or "end" for a step cut to reach time.end).
+    pub(crate) step_limits: std::collections::BTreeMap<&'static str, (u64, f64)>,
     /// The phases each step ran, in order, when traced (tests).
     pub(crate) trace: Option<Vec<StepPhase>>,
 }

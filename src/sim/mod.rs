@@ -31,7 +31,7 @@ use state::State;
 pub use report::{bytes_per_particle, CaseReport, TensionReport};
 pub use run::RunOptions;
 pub use setup::csf_phases;
-pub use summary::{fmt_secs, RankFigures, Summary};
+pub use summary::{fmt_secs, RankFigures, StepLimitShare, Summary};
 
 /// Particles are re-sorted by cell every this many steps, for memory locality.
 const REORDER_INTERVAL: u64 = 25;
@@ -226,12 +226,18 @@ impl<const D: usize> Simulation<D> {
 
     /// The time step for the next step, and its limits.
     pub fn limits(&self, comm: &Comm) -> DtLimits {
-        let limits = self.limits_at(comm.max(self.state.fluid_max_speed()));
+        let [ul, ug, al, ag] = {
+            let [ul, ug] = self.state.max_speeds();
+            let [al, ag] = self.pressure.accel_max;
+            comm.max_n([ul, ug, al, ag])
+        };
+        let mut limits = self.limits_at(ul.max(ug));
+        limits.gas_fastest = ug > ul;
+        limits.gas_accelerated = ag > al;
         if self.case.time.acceleration.is_none() {
             return limits;
         }
-        let a = comm.max(self.pressure.accel_max);
-        limits.with_acceleration(&self.case.time, self.case.particles.spacing, a)
+        limits.with_acceleration(&self.case.time, self.case.particles.spacing, al.max(ag))
     }
 
     /// The limits with the fastest fluid particle at `u_max` (0: at rest, no CFL limit).

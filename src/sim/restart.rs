@@ -138,12 +138,14 @@ impl<const D: usize> Simulation<D> {
         } else {
             &[]
         };
+        let acc = comm.max_n(self.pressure.accel_max);
         let extra = CheckpointExtra {
             search_position: &search,
             attrs_f64: [
                 ("next_output", next_output),
                 ("next_checkpoint", next_checkpoint),
-                ("acceleration_max", comm.max(self.pressure.accel_max)),
+                ("acceleration_max", acc[0].max(acc[1])),
+                ("acceleration_max_gas", acc[1]),
             ]
             .into_iter()
             .map(|(k, v)| (k.to_string(), v))
@@ -251,7 +253,12 @@ impl<const D: usize> Simulation<D> {
         self.clock.time = ck.time;
         self.clock.step = ck.step;
         self.diag.area0 = ck.area0.clone();
-        self.pressure.accel_max = ck.acceleration_max;
+        // A checkpoint of a build before the split holds the largest of both.
+        self.pressure.accel_max = match ck.acceleration_max_gas {
+            Some(g) if g == ck.acceleration_max => [0.0, g],
+            Some(g) => [ck.acceleration_max, g],
+            None => [ck.acceleration_max, 0.0],
+        };
         if ck.film_formed.len() != self.models.films.len() {
             return Err(fail(format!(
                 "it has {} films, this case {}: restart with the case the checkpoint was written from",

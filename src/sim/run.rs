@@ -70,6 +70,13 @@ impl<const D: usize> Simulation<D> {
             while self.clock.time < sched.end * (1.0 - 1e-12) && self.clock.step < sched.max_steps {
                 let limits = self.limits(comm);
                 let dt = self.next_dt(comm, &limits, &sched)?;
+                let set_by = if dt < limits.dt() {
+                    "end"
+                } else {
+                    limits.binding()
+                };
+                let tally = self.diag.step_limits.entry(set_by).or_default();
+                *tally = (tally.0 + 1, tally.1 + dt);
                 // A checkpoint follows this step when its time is due or the run ends.
                 self.domain.keep_search = sched.ckpt_interval > 0.0
                     && (self.clock.time + dt >= sched.next_ckpt - 1e-9 * dt

@@ -334,7 +334,7 @@ fn build_pressure<const D: usize>(
         #[cfg(hypre)]
         amg: (case.pressure.preconditioner == pressure::Preconditioner::Boomeramg)
             .then(|| pressure::boomeramg::BoomerAmg::new(&case.pressure.amg, D)),
-        accel_max: 0.0,
+        accel_max: [0.0; 2],
         boxes: pressure::Boxes {
             dim: D,
             keys: Vec::new(),

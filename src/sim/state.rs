@@ -130,6 +130,7 @@ impl<const D: usize> State<D> {
             rho: &self.rho,
             surface: &self.surface,
             scratch: &mut self.scratch,
+            gas: &self.phases.gas,
         }
     }
 
@@ -308,12 +309,22 @@ impl<const D: usize> State<D> {
 
     /// The largest speed of an owned fluid particle.
     pub(crate) fn fluid_max_speed(&self) -> f64 {
-        let (vel, kind) = (&self.p.vel, &self.p.kind);
+        let [liquid, gas] = self.max_speeds();
+        liquid.max(gas)
+    }
+
+    /// The largest speed of an owned liquid particle and of an owned gas particle.
+    pub(crate) fn max_speeds(&self) -> [f64; 2] {
+        let (vel, kind, fluid, gas) = (&self.p.vel, &self.p.kind, &self.p.fluid, &self.phases.gas);
         (0..self.p.n_owned)
             .into_par_iter()
             .with_min_len(4096)
             .filter(|&i| kind[i] == Kind::Fluid)
-            .map(|i| vel[i].norm())
-            .reduce(|| 0.0, f64::max)
+            .map(|i| {
+                let mut u = [0.0; 2];
+                u[usize::from(gas[fluid[i] as usize])] = vel[i].norm();
+                u
+            })
+            .reduce(|| [0.0; 2], |a, b| [a[0].max(b[0]), a[1].max(b[1])])
     }
 }

@@ -49,6 +49,9 @@ pub struct Summary {
     pub boundary_per_fluid: f64,
     /// Microseconds per particle-step, by phase key, plus "total" and "non_pressure".
     pub us_per_particle_step: std::collections::BTreeMap<String, f64>,
+    /// This run's steps by the limit that set their length: how many, and the simulated
+    /// seconds they made.
+    pub step_limits: std::collections::BTreeMap<String, StepLimitShare>,
     pub snapshots: usize,
     pub output_bytes: u64,
     /// Times the slabs were re-cut.
@@ -63,6 +66,13 @@ pub struct Summary {
     /// the system does not say).
     pub startup_peak_bytes: f64,
     pub per_rank: Vec<RankFigures>,
+}
+
+/// The steps that one time-step limit set (`Summary::step_limits`).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct StepLimitShare {
+    pub steps: u64,
+    pub simulated_seconds: f64,
 }
 
 /// Figures of one rank, for the end-of-run summary.
@@ -124,6 +134,14 @@ impl Summary {
                 r0.coarse_seconds * 1e6 / (self.particles.max(1) as f64 * self.steps.max(1) as f64),
                 100.0 * self.cg_setup_share
             );
+        }
+        if !self.step_limits.is_empty() {
+            let parts: Vec<String> = self
+                .step_limits
+                .iter()
+                .map(|(k, v)| format!("{k} {} ({:.3} s)", v.steps, v.simulated_seconds))
+                .collect();
+            println!("steps by the limit that set them: {}", parts.join(", "));
         }
         println!("time per particle-step by phase [us]:");
         for ph in PHASES {
@@ -338,6 +356,18 @@ impl<const D: usize> Simulation<D> {
             fluid_wall_pair_share: fluid_wall_pairs / fluid_pairs.max(1.0),
             boundary_per_fluid: (n - nf) as f64 / nf.max(1) as f64,
             us_per_particle_step: us,
+            step_limits: self
+                .diag
+                .step_limits
+                .iter()
+                .map(|(&k, &(steps, t))| {
+                    let share = StepLimitShare {
+                        steps,
+                        simulated_seconds: t,
+                    };
+                    (k.to_string(), share)
+                })
+                .collect(),
             snapshots: out.snapshots_written(),
             output_bytes: out.bytes_written,
             rebalances: self.domain.rebalances,
