@@ -253,7 +253,8 @@ impl<const D: usize> Simulation<D> {
         self.clock.time = ck.time;
         self.clock.step = ck.step;
         self.diag.area0 = ck.area0.clone();
-        // A checkpoint of a build before the split holds the largest of both.
+        // `acceleration_max` is the largest of both; `acceleration_max_gas`, absent from a
+        // checkpoint of an older build, the gas's (equal to it where the gas set it).
         self.pressure.accel_max = match ck.acceleration_max_gas {
             Some(g) if g == ck.acceleration_max => [0.0, g],
             Some(g) => [ck.acceleration_max, g],
