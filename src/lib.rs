@@ -11,6 +11,7 @@ pub mod decomp;
 pub mod error;
 pub mod film;
 pub mod forces;
+pub mod gas_smoothing;
 pub mod halo;
 pub mod kernel;
 pub mod lattice;

@@ -327,6 +327,39 @@ fn identical(case: &str, name: &str, np: usize, steps: u64, extra: &[&str]) {
 }
 
 #[test]
+fn gas_smoothing_is_bit_identical_on_any_number_of_ranks() {
+    // The 2D gas bubble under air: each gas particle's velocity relaxed toward its
+    // neighbours' at the ghosts' corrected positions and velocities.
+    for np in [2, 3] {
+        identical(
+            "bubble_2d.toml",
+            &format!("gas_smoothing_np{np}"),
+            np,
+            40,
+            &["particles.spacing=0.002", "gas_smoothing.model=\"xsph\""],
+        );
+    }
+    // The smoothing moved the run: the same steps without it end elsewhere.
+    let off = out_dir("gas_smoothing_off");
+    let sets = ["time.max_steps=40", "time.end=100", "output.interval=0"];
+    run_case_np(
+        1,
+        "bubble_2d.toml",
+        &off,
+        &[&sets[..], &["particles.spacing=0.002"]].concat(),
+    );
+    let on = out_dir_keep("gas_smoothing_np3_np1");
+    let (a, b) = (
+        last_stat(&on, "kinetic_energy"),
+        last_stat(&off, "kinetic_energy"),
+    );
+    assert!(
+        a != b,
+        "the smoothing changed nothing: kinetic energy {a} both ways"
+    );
+}
+
+#[test]
 fn two_level_additive_is_bit_identical_on_any_number_of_ranks() {
     // Its coarse space is global: boxes of one grid and A_c summed exactly over the ranks.
     // The three-fluid bubble in 3D (density 1:1000, CSF), the falling film across the

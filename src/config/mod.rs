@@ -54,6 +54,7 @@ pub mod collision;
 pub mod domain;
 pub mod film;
 pub mod fluid;
+pub mod gas_smoothing;
 pub mod output;
 pub mod parallel;
 pub mod particles;
@@ -72,6 +73,7 @@ pub use collision::CollisionCfg;
 pub use domain::Domain;
 pub use film::FilmCfg;
 pub use fluid::{Fluid, GasKind, Interface};
+pub use gas_smoothing::{GasSmoothingCfg, GasSmoothingModel};
 pub use output::OutputCfg;
 pub use parallel::ParallelCfg;
 pub use particles::{Lattice, LatticeName, ParticlesCfg};
@@ -126,6 +128,10 @@ pub struct Case {
     pub surface_tension: SurfaceTensionCfg,
     #[serde(default)]
     pub shifting: ShiftingCfg,
+    /// The gas particles' velocities relaxed toward their neighbourhood (gas_smoothing.rs);
+    /// off unless given.
+    #[serde(default)]
+    pub gas_smoothing: GasSmoothingCfg,
     #[serde(default)]
     pub output: OutputCfg,
     #[serde(default)]
@@ -247,6 +253,7 @@ impl Case {
         self.physics.validate(d)?;
         rules::fluids(self)?;
         self.shifting.validate()?;
+        gas_smoothing::validate(self)?;
         rules::tension_model(self)?;
         self.surface_tension.validate()?;
         rules::wall_pair_density(self)?;
@@ -399,6 +406,7 @@ mod tests {
         spells(FreeSurface::ALL);
         spells(ShiftingModel::ALL);
         spells(ShiftVelocity::ALL);
+        spells(GasSmoothingModel::ALL);
         spells(Preset::ALL);
         let faces = [
             FaceName::LoX,
@@ -452,6 +460,10 @@ mod tests {
                 "`preset` unknown variant `quick`, expected one of `fast`, `balanced`, `accurate`",
             ),
             ("preset=3", "`preset` must be a string"),
+            (
+                "gas_smoothing.model=\"mean\"",
+                "unknown variant `mean`, expected `off` or `xsph`\nin `gas_smoothing.model`",
+            ),
             (
                 "particles.lattice=\"cubic\"",
                 "`particles.lattice` \"cubic\" is not a 2D lattice; use \"square\" or \"hex\"",
@@ -513,5 +525,40 @@ mod tests {
         assert!(!written.contains("dt_max"), "{written}");
         let back = Case::from_str_with(&written, &[]).expect("reads back");
         assert_eq!(back.time.dt_max, None);
+    }
+
+    /// `[gas_smoothing]` needs a gas of particles and a coefficient in (0, 1].
+    #[test]
+    fn gas_smoothing_needs_a_gas_and_a_share_in_0_1() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let read =
+            |f: &str| std::fs::read_to_string(root.join("cases").join(f)).unwrap_or_default();
+        let err = |text: &str, sets: &[&str]| {
+            let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            Case::from_str_with(text, &sets)
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default()
+        };
+        let on = "gas_smoothing.model=\"xsph\"";
+        let e = err(&base(), &[on]);
+        assert!(
+            e.contains("`gas_smoothing.model`") && e.contains("the case has none"),
+            "{e}"
+        );
+        let bubble = read("bubble_2d.toml");
+        for bad in ["0", "1.5", "-0.1", "nan"] {
+            let set = format!("gas_smoothing.coefficient={bad}");
+            let e = err(&bubble, &[on, &set]);
+            assert!(
+                e.contains("`gas_smoothing.coefficient` must lie in (0, 1]"),
+                "{bad}: {e}"
+            );
+        }
+        let case = Case::from_str_with(&bubble, &[on.to_string()]).expect("the 2D bubble");
+        assert!(case.gas_smoothing.on());
+        assert_eq!(case.gas_smoothing.coefficient, 0.1);
+        let off = Case::from_str_with(&bubble, &[]).expect("the 2D bubble");
+        assert!(!off.gas_smoothing.on());
     }
 }

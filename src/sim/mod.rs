@@ -81,11 +81,12 @@ pub enum StepPhase {
     FreeSurface,
     PressureSolve,
     Correct,
+    GasSmoothing,
     Shift,
 }
 
 /// One time step.
-pub const STEP: [StepPhase; 11] = [
+pub const STEP: [StepPhase; 12] = [
     StepPhase::Refresh,
     StepPhase::ForcePreparation,
     StepPhase::Predict,
@@ -96,6 +97,7 @@ pub const STEP: [StepPhase; 11] = [
     StepPhase::FreeSurface,
     StepPhase::PressureSolve,
     StepPhase::Correct,
+    StepPhase::GasSmoothing,
     StepPhase::Shift,
 ];
 
@@ -113,6 +115,7 @@ impl StepPhase {
             StepPhase::FreeSurface => "free-surface judgement",
             StepPhase::PressureSolve => "pressure solve",
             StepPhase::Correct => "correct",
+            StepPhase::GasSmoothing => "gas smoothing",
             StepPhase::Shift => "shift",
         }
     }
@@ -210,6 +213,7 @@ impl<const D: usize> Simulation<D> {
                 let view = domain.step_view();
                 pressure.correct(dt, comm, &view, &walls, state.correct_state(), t)
             }
+            StepPhase::GasSmoothing => models.smooth_gas(comm, domain, state, t),
             StepPhase::Shift => models.shift(dt, &case.shifting, comm, domain, state, t),
         }
         Ok(())

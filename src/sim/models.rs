@@ -10,6 +10,7 @@ use crate::comm::{Comm, Reduce};
 use crate::config::ShiftingCfg;
 use crate::film::Film;
 use crate::forces::{Forces, HaloField};
+use crate::gas_smoothing::GasSmoothing;
 use crate::particles::Kind;
 use crate::shifting::{ShiftVelocity, Shifting};
 use crate::timers::{Phase, Timers};
@@ -19,6 +20,8 @@ use crate::Vector;
 pub(crate) struct Models<const D: usize> {
     /// The explicit forces: viscosity with the walls' friction, surface tension (forces/).
     pub(crate) forces: Forces<D>,
+    /// The gas's velocity smoothing after the correction (gas_smoothing.rs), if on.
+    pub(crate) gas_smoothing: Option<GasSmoothing>,
     /// Particle shifting after the correction (shifting.rs), if on.
     pub(crate) shifting: Option<Shifting>,
     pub(crate) collision: Option<Collision>,
@@ -170,7 +173,46 @@ impl<const D: usize> Models<D> {
         domain.refresh(comm, &mut state.p, timers);
     }
 
-    /// Phase 11, particle shifting (shifting.rs), at the corrected positions of the ghosts
+    /// Phase 11, gas smoothing (gas_smoothing.rs) of the owned gas particles' velocities,
+    /// with the ghosts' corrected positions and velocities. Collective. Nothing to do when
+    /// it is off.
+    pub(crate) fn smooth_gas(
+        &self,
+        comm: &Comm,
+        domain: &Domain<D>,
+        state: &mut State<D>,
+        timers: &mut Timers,
+    ) {
+        let Some(gs) = self.gas_smoothing else {
+            return;
+        };
+        let n_owned = state.p.n_owned;
+        timers.time(Phase::Halo, || {
+            let halo = &domain.halo;
+            halo.forward_vectors(comm, n_owned, &mut state.p.pos, true);
+            halo.forward_vectors(comm, n_owned, &mut state.p.vel, false);
+        });
+        timers.time(Phase::Correct, || {
+            let State {
+                p, scratch, phases, ..
+            } = state;
+            let (pos, vel, kind, fluid) = (&p.pos, &p.vel, &p.kind, &p.fluid);
+            let (gas, list) = (&phases.gas, &domain.list);
+            let zero = Vector::<D>::zeros();
+            par_fluid(&mut scratch[..n_owned], kind, zero, |i| {
+                if gas[fluid[i] as usize] {
+                    gs.change(i, pos, vel, kind, list)
+                } else {
+                    zero
+                }
+            });
+            for (v, du) in p.vel[..n_owned].iter_mut().zip(&scratch[..n_owned]) {
+                *v += du;
+            }
+        });
+    }
+
+    /// Phase 12, particle shifting (shifting.rs), at the corrected positions of the ghosts
     /// too. Collective. Nothing to do when shifting is off.
     pub(crate) fn shift(
         &self,

@@ -14,6 +14,7 @@ use crate::csf::{surface_energies, Csf};
 use crate::error::SimError;
 use crate::film::Film;
 use crate::forces::{CsfForce, Forces, PotentialForce, Tension, ViscousForce};
+use crate::gas_smoothing::GasSmoothing;
 use crate::halo::{Halo, Periodic};
 use crate::lattice::{Lattice, LatticeConstants};
 use crate::multiphase::Phases;
@@ -225,6 +226,10 @@ fn build_models<const D: usize>(
     };
     Ok(Models {
         forces: Forces { viscous, tension },
+        gas_smoothing: case.gas_smoothing.on().then_some(GasSmoothing {
+            coefficient: case.gas_smoothing.coefficient,
+            re,
+        }),
         shifting: (case.shifting.model == ShiftingModel::Lind).then_some(Shifting {
             coefficient: case.shifting.coefficient,
             dp,
