@@ -959,3 +959,20 @@ fn shifting_dt_scales_the_shift_of_a_run() {
     assert!(d_far < 1e-3 * d_on, "{d_far} against {d_on}");
     assert_eq!(diff(&near, &on), 0.0);
 }
+
+#[test]
+fn check_says_whether_the_gas_is_smoothed() {
+    let off = check_output("bubble_2d.toml", &[]);
+    assert!(!off.contains("gas smoothing"), "{off}");
+    let on = check_output(
+        "bubble_2d.toml",
+        &[
+            "gas_smoothing.model=\"xsph\"",
+            "gas_smoothing.coefficient=0.2",
+        ],
+    );
+    assert!(
+        on.contains("gas smoothing: xsph, each gas particle's velocity moves 0.2 of the way"),
+        "{on}"
+    );
+}

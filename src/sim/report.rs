@@ -301,6 +301,14 @@ impl CaseReport {
                 }
             );
         }
+        let gs = &case.gas_smoothing;
+        if gs.on() {
+            println!(
+                "gas smoothing: {}, each gas particle's velocity moves {} of the way to its \
+                 fluid neighbours' weighted mean at every step",
+                gs.model, gs.coefficient
+            );
+        }
         let col = &case.collision;
         if col.enabled {
             println!(
