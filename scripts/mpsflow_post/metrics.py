@@ -134,14 +134,17 @@ def median_figures(summaries, keys):
 
 # --- the column of the lower liquid (seed Figs. 9-10) ---------------------------------------
 
-def column_profile(position, kind, fluid, liquid, base, axis, radius, dz, vp, ceiling=math.inf):
+def column_profile(position, kind, fluid, liquid, base, axis, radius, dz, vp, ceiling=math.inf,
+                   least=1):
     """The column of fluid `liquid` a bubble pulls up: its particles above height `base`
     (the scripts take 2 d_p above the initial interface) and below `ceiling`, within
     `radius` of the vertical `axis` (x, y), in horizontal slabs of thickness dz from `base`
     up. Returns None for no column, else a dict: top (the highest particle), n (particles),
     counts and deq (each slab's count and equivalent diameter [m], 2 sqrt(area / pi),
     area = count vp / dz) and cut (the index of the lowest empty slab below the top one,
-    None if the column is whole). numpy arrays in."""
+    None if the column is whole). Particles above an empty slab that are fewer than `least`
+    in all are strays (a broken film's particles riding on the bubble's cap), not a piece of
+    the column: they are left out, and so is the gap below them. numpy arrays in."""
     import numpy as np
     m = (kind == 0) & (fluid == liquid) & (position[:, 2] > base) & (position[:, 2] < ceiling)
     m &= np.hypot(position[:, 0] - axis[0], position[:, 1] - axis[1]) < radius
@@ -149,7 +152,19 @@ def column_profile(position, kind, fluid, liquid, base, axis, radius, dz, vp, ce
     if len(z) == 0:
         return None
     nb = int(math.ceil((z.max() - base) / dz))
-    counts = np.bincount(np.minimum(((z - base) / dz).astype(int), nb - 1), minlength=nb)
-    gaps = [b for b in range(nb - 1) if counts[b] == 0]
+    slab = np.minimum(((z - base) / dz).astype(int), nb - 1)
+    counts = np.bincount(slab, minlength=nb)
+    while True:
+        gaps = [b for b in range(nb - 1) if counts[b] == 0]
+        if not gaps or counts[gaps[-1] + 1:].sum() >= least:
+            break
+        nb = gaps[-1]
+        while nb > 0 and counts[nb - 1] == 0:
+            nb -= 1
+        counts = counts[:nb]
+        z = z[slab < nb]
+        slab = slab[slab < nb]
+        if nb == 0:
+            return None
     return {"top": float(z.max()), "n": int(len(z)), "counts": counts,
             "deq": 2.0 * np.sqrt(counts * vp / dz / math.pi), "cut": gaps[0] if gaps else None}

@@ -11,11 +11,12 @@ Events, from stats.csv and the snapshots:
 - the bubble's top reaches the oil surface (paper 0.45 s, Fig. 12 b, where A/A0 peaks);
 - the column is first cut: a snapshot whose water column (scripts/validation/water_column.py)
   has an empty slab below its top, within the oil (below the oil's surface: water spread
-  under the lid above it does not count);
+  under the lid above it does not count), with at least --least particles above the gap
+  (fewer are strays of a broken film on the bubble's cap, not a piece of the column);
 - the peak of A/A0 and its value at the run's end (paper: about 1.20 once the drops settle).
 
 usage: scripts/.venv/bin/python scripts/validation/seed_timeline.py RUN --surface 0.198
-       [--png OUT.png] [--tol 0.02] [--radius 0.03] [--slab 2]
+       [--png OUT.png] [--tol 0.02] [--radius 0.03] [--slab 2] [--least 10]
 """
 import argparse
 import sys
@@ -30,7 +31,7 @@ PAPER = {"interface starts to move": 0.20, "top reaches the oil surface": 0.45}
 PAPER_FINAL = 1.20
 
 
-def column_cut(run, liquid, radius, slab, surface):
+def column_cut(run, liquid, radius, slab, surface, least):
     """The time of the first snapshot whose column is cut below the oil's surface, or None."""
     case = io.case(run)
     dp, vp = io.spacing(case), io.particle_volume(case)
@@ -41,7 +42,7 @@ def column_cut(run, liquid, radius, slab, surface):
     base = water[:, 2].max() + 2 * dp
     for h in io.snapshots(run, ("position", "kind", "fluid")):
         col = metrics.column_profile(h.position, h.kind, h.fluid, liquid, base, axis, radius,
-                                     slab * dp, vp, ceiling=surface - dp)
+                                     slab * dp, vp, ceiling=surface - dp, least=least)
         # A column at least 4 slabs tall, so that the first wisps above the interface
         # do not count as a cut.
         if col is not None and len(col["counts"]) >= 4 and col["cut"] is not None:
@@ -57,6 +58,8 @@ def main():
     ap.add_argument("--tol", type=float, default=0.02)
     ap.add_argument("--radius", type=float, default=0.03)
     ap.add_argument("--slab", type=float, default=2.0, help="column slab [d_p]")
+    ap.add_argument("--least", type=int, default=10,
+                    help="particles a piece above a gap needs to be a piece of the column")
     a = ap.parse_args()
     s = io.stats(a.run)
     t = s["time"]
@@ -68,7 +71,7 @@ def main():
         "interface starts to move": metrics.first_crossing(t, area, 1.0 + a.tol),
         "film opens": t[k_film] if k_film is not None else None,
         "top reaches the oil surface": metrics.first_crossing(t, s["bubble_top"], a.surface),
-        "column first cut": column_cut(a.run, liquid, a.radius, a.slab, a.surface),
+        "column first cut": column_cut(a.run, liquid, a.radius, a.slab, a.surface, a.least),
     }
     k_peak = int(np.argmax(area))
     print(f"{a.run}: run to t = {t[-1]:.3f} s")

@@ -8,10 +8,11 @@ interface) and within `--radius` of the tank's vertical axis. In horizontal slab
 `--slab` d_p, its area is (particles in the slab) x (volume per particle) / (slab thickness)
 and its equivalent diameter d_eq = 2 sqrt(area / pi). The neck is the slab of least d_eq
 below the column's top slab; a slab with no particle between the interface and the top means
-the column is cut (pinched off).
+the column is cut (pinched off), when at least --least particles lie above it (fewer are
+strays of a broken film riding on the bubble's cap, and are left out of the column).
 
 usage: scripts/.venv/bin/python scripts/validation/water_column.py RUN [--times 0.2,0.3,0.6]
-       [--liquid water] [--radius 0.03] [--slab 2]
+       [--liquid water] [--radius 0.03] [--slab 2] [--least 10]
 """
 import argparse
 import sys
@@ -30,6 +31,8 @@ def main():
     ap.add_argument("--liquid", default="water", help="the lower liquid's name in the case")
     ap.add_argument("--radius", type=float, default=0.03, help="distance from the axis [m]")
     ap.add_argument("--slab", type=float, default=2.0, help="slab thickness [d_p]")
+    ap.add_argument("--least", type=int, default=10,
+                    help="particles a piece above a gap needs to be a piece of the column")
     args = ap.parse_args()
     case = io.case(args.run)
     dp = io.spacing(case)
@@ -47,7 +50,7 @@ def main():
         h = io.nearest_snapshot(args.run, tt, ("position", "kind", "fluid"))
         z0 = interface + 2 * dp
         col = metrics.column_profile(h.position, h.kind, h.fluid, liquid, z0, axis,
-                                     args.radius, dz, vp)
+                                     args.radius, dz, vp, least=args.least)
         if col is None:
             print(f"  t = {h.time:.3f} s: no column")
             continue
