@@ -10,9 +10,11 @@
 //! pressure gradient accelerates single gas particles on a bubble's rim to several times the
 //! bubble's speed (docs/notes/2026-12-25-gas-and-the-step.md); the smoothing damps that
 //! scatter, which sets the time step's acceleration limit, at the cost of a dissipation in the
-//! gas of the order of a viscosity eps r_e^2 / (2 d dt) (d the dimension). It does not conserve
-//! the gas's momentum (a thousandth of the liquid's in the seed cases). A uniform velocity
-//! field is left as it is.
+//! gas: with the MPS Laplacian, sum_j w_ij (u_j - u_i) / sum_j w_ij = (lambda / 2d) lap(u)_i,
+//! so the smoothing is a kinematic viscosity eps lambda / (2 d dt) of the gas (d the
+//! dimension; about 1.3e-3 m^2/s in the seed case at 4 mm, 90 times air's). It vanishes as
+//! d_p^2 / dt with the spacing. It does not conserve the gas's momentum (a thousandth of the
+//! liquid's in the seed cases). A uniform velocity field is left as it is.
 
 use crate::neighbor::NeighborList;
 use crate::particles::Kind;
