@@ -339,6 +339,20 @@ fn gas_smoothing_is_bit_identical_on_any_number_of_ranks() {
             &["particles.spacing=0.002", "gas_smoothing.model=\"xsph\""],
         );
     }
+    // With shifting after it (which then takes the ghosts' positions as the smoothing left
+    // them) and the Taylor-corrected velocity.
+    identical(
+        "bubble_2d.toml",
+        "gas_smoothing_shift",
+        2,
+        40,
+        &[
+            "particles.spacing=0.002",
+            "gas_smoothing.model=\"xsph\"",
+            "shifting.model=\"lind\"",
+            "shifting.velocity=\"taylor\"",
+        ],
+    );
     // The smoothing moved the run: the same steps without it end elsewhere.
     let off = out_dir("gas_smoothing_off");
     let sets = ["time.max_steps=40", "time.end=100", "output.interval=0"];

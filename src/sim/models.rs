@@ -233,9 +233,13 @@ impl<const D: usize> Models<D> {
         let taylor = sh.velocity == ShiftVelocity::Taylor;
         let n_owned = state.p.n_owned;
         timers.time(Phase::Halo, || {
-            domain
-                .halo
-                .forward_vectors(comm, n_owned, &mut state.p.pos, true);
+            // The gas smoothing (phase 11) moves no particle: after it the ghosts' positions
+            // are already the corrected ones.
+            if self.gas_smoothing.is_none() {
+                domain
+                    .halo
+                    .forward_vectors(comm, n_owned, &mut state.p.pos, true);
+            }
             if taylor {
                 domain
                     .halo
