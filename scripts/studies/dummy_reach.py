@@ -3,6 +3,9 @@ cost less): over the run's snapshots, the wall and dummy particles within r_e of
 particle at least once. A dummy that none reaches enters only the rows of wall particles (their
 number density and neighbour count), so a constant per wall particle could stand in for it.
 Snapshots are sparse in time, so the counts are a lower bound of what a fluid particle reaches.
+It then prints the dummies that no fluid particle within a margin of the domain's box can reach
+(farther than r_e + margin from it), a bound that holds whatever the flow, and the fluid's
+deepest point behind a face over the snapshots.
 
 usage: scripts/.venv/bin/python scripts/studies/dummy_reach.py RUN [--every N]
 """
@@ -59,6 +62,30 @@ def main():
     for name, got in (("wall", walls), ("dummy", dummies)):
         print(f"{name} particles: {len(got)}, within r_e of a fluid particle in some snapshot: "
               f"{got.sum()} ({100 * got.mean():.1f}%), never: {len(got) - got.sum()}")
+    geometric(a.run, re)
+
+
+def geometric(run, re):
+    """The dummies that no fluid particle can reach while it stays within `margin` of the
+    domain's box: farther than r_e + margin from the box. Unlike the counts above, a bound
+    that holds whatever the flow does (given the margin); and the fluid's deepest point
+    behind a face over the snapshots."""
+    c = io.case(run)
+    dp = io.spacing(c)
+    lo, hi = np.array(c["domain"]["lo"]), np.array(c["domain"]["hi"])
+    first = io.first_snapshot(run, ("position", "kind"))
+    x = first.position
+    d = x[first.kind == io.DUMMY]
+    dist = np.linalg.norm(np.maximum(lo - d, 0) + np.maximum(d - hi, 0), axis=1)
+    for m in (0.0, 0.1, 0.25, 0.5):
+        n = int((dist > re + m * dp).sum())
+        print(f"dummies farther than r_e + {m} d_p from the domain's box: {n} of {len(d)} "
+              f"({100 * n / max(len(d), 1):.1f}%; {100 * n / len(x):.1f}% of the particles)")
+    depth = max(max(float(np.max(lo - s.position[s.kind == io.FLUID])),
+                    float(np.max(s.position[s.kind == io.FLUID] - hi)))
+                for s in io.snapshots(run, ("position", "kind")))
+    print(f"the fluid's deepest point behind a face of the box over the snapshots: "
+          f"{depth / dp:.3f} d_p")
 
 
 if __name__ == "__main__":
