@@ -1,10 +1,14 @@
 //! Gas smoothing (`[gas_smoothing] model = "xsph"`): after the correction, each gas particle's
 //! velocity moves toward the weighted mean velocity of its fluid neighbours (gas and liquid)
-//! by the share eps = `gas_smoothing.coefficient` of the difference,
+//! by the share eps of the difference,
 //!
 //!   u_i <- u_i + eps sum_j w_ij (u_j - u_i) / sum_j w_ij,
 //!
-//! with w the MPS weight over the fluid neighbours within r_e (walls and dummies left out).
+//! with w the MPS weight over the fluid neighbours within r_e (walls and dummies left out),
+//! and eps = `gas_smoothing.coefficient`, or with `gas_smoothing.dt` set eps min(dt /
+//! gas_smoothing.dt, 1) at step dt: the gas then relaxes at the rate eps / gas_smoothing.dt per
+//! unit of time whatever the step (the seed cases' rise follows that rate at every spacing,
+//! docs/notes/2026-12-25-gas-smoothing.md).
 //! The XSPH correction of Monaghan (1989) moves a particle with such a mean; here the gas's
 //! velocity itself is relaxed, the liquids are untouched. At a 1:1000 density ratio the
 //! pressure gradient accelerates single gas particles on a bubble's rim to several times the
@@ -22,7 +26,8 @@ use crate::Vector;
 
 #[derive(Debug, Clone, Copy)]
 pub struct GasSmoothing {
-    /// eps: the share of the difference taken per step, in (0, 1].
+    /// eps: the share of the difference taken per step, in (0, 1] (`GasSmoothingCfg::
+    /// coefficient_at` of the step's dt).
     pub coefficient: f64,
     pub re: f64,
 }

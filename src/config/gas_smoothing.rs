@@ -30,6 +30,11 @@ pub struct GasSmoothingCfg {
     /// in (0, 1].
     #[serde(default = "default_coefficient")]
     pub coefficient: f64,
+    /// The time step [s] at which `coefficient` holds: at step dt the share is
+    /// eps min(dt / gas_smoothing.dt, 1), a relaxation at the rate eps / gas_smoothing.dt per
+    /// unit of simulated time whatever the step. Unset: eps at every step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
 }
 
 fn default_coefficient() -> f64 {
@@ -41,6 +46,7 @@ impl Default for GasSmoothingCfg {
         GasSmoothingCfg {
             model: GasSmoothingModel::Off,
             coefficient: default_coefficient(),
+            dt: None,
         }
     }
 }
@@ -50,9 +56,17 @@ impl GasSmoothingCfg {
     pub fn on(&self) -> bool {
         self.model != GasSmoothingModel::Off
     }
+
+    /// The share taken at time step dt (`dt`).
+    pub fn coefficient_at(&self, dt: f64) -> f64 {
+        match self.dt {
+            Some(t) => self.coefficient * (dt / t).min(1.0),
+            None => self.coefficient,
+        }
+    }
 }
 
-/// The coefficient lies in (0, 1]; the model needs a gas of particles to smooth.
+/// The coefficient lies in (0, 1], its step `dt` is positive; the model needs a gas of particles to smooth.
 pub fn validate(case: &Case) -> Result<(), CaseError> {
     let cfg = &case.gas_smoothing;
     let inv = |key: &str, msg: String| CaseError::Invalid {
@@ -68,6 +82,14 @@ pub fn validate(case: &Case) -> Result<(), CaseError> {
                  velocity taken per step; 0.1 is the measured choice), got {eps}"
             ),
         ));
+    }
+    if let Some(t) = cfg.dt {
+        if !(t > 0.0 && t.is_finite()) {
+            return Err(inv(
+                "dt",
+                format!("must be a time step > 0 in s (where `coefficient` holds), got {t}"),
+            ));
+        }
     }
     if cfg.on() && !case.fluids.iter().any(|f| f.is_gas()) {
         return Err(inv(

@@ -527,7 +527,7 @@ mod tests {
         assert_eq!(back.time.dt_max, None);
     }
 
-    /// `[gas_smoothing]` needs a gas of particles and a coefficient in (0, 1].
+    /// `[gas_smoothing]` needs a gas of particles, a coefficient in (0, 1] and a step > 0.
     #[test]
     fn gas_smoothing_needs_a_gas_and_a_share_in_0_1() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -555,9 +555,23 @@ mod tests {
                 "{bad}: {e}"
             );
         }
+        for bad in ["0", "-1e-4", "inf"] {
+            let set = format!("gas_smoothing.dt={bad}");
+            let e = err(&bubble, &[on, &set]);
+            assert!(
+                e.contains("`gas_smoothing.dt` must be a time step > 0"),
+                "{bad}: {e}"
+            );
+        }
         let case = Case::from_str_with(&bubble, &[on.to_string()]).expect("the 2D bubble");
         assert!(case.gas_smoothing.on());
         assert_eq!(case.gas_smoothing.coefficient, 0.1);
+        assert_eq!(case.gas_smoothing.coefficient_at(1e-5), 0.1);
+        // With its step set, the share follows dt below it and stays eps above.
+        let sets = [on.to_string(), "gas_smoothing.dt=4e-4".to_string()];
+        let timed = Case::from_str_with(&bubble, &sets).expect("the 2D bubble");
+        assert!((timed.gas_smoothing.coefficient_at(1e-4) - 0.025).abs() < 1e-15);
+        assert_eq!(timed.gas_smoothing.coefficient_at(8e-4), 0.1);
         let off = Case::from_str_with(&bubble, &[]).expect("the 2D bubble");
         assert!(!off.gas_smoothing.on());
     }

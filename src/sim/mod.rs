@@ -213,7 +213,9 @@ impl<const D: usize> Simulation<D> {
                 let view = domain.step_view();
                 pressure.correct(dt, comm, &view, &walls, state.correct_state(), t)
             }
-            StepPhase::GasSmoothing => models.smooth_gas(comm, domain, state, t),
+            StepPhase::GasSmoothing => {
+                models.smooth_gas(dt, &case.gas_smoothing, comm, domain, state, t)
+            }
             StepPhase::Shift => models.shift(dt, &case.shifting, comm, domain, state, t),
         }
         Ok(())

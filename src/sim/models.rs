@@ -7,7 +7,7 @@ use super::state::{forces_view, par_each, par_fluid};
 use super::{Diagnostics, Domain, State, MIN_LEN};
 use crate::collision::Collision;
 use crate::comm::{Comm, Reduce};
-use crate::config::ShiftingCfg;
+use crate::config::{GasSmoothingCfg, ShiftingCfg};
 use crate::film::Film;
 use crate::forces::{Forces, HaloField};
 use crate::gas_smoothing::GasSmoothing;
@@ -178,6 +178,8 @@ impl<const D: usize> Models<D> {
     /// it is off.
     pub(crate) fn smooth_gas(
         &self,
+        dt: f64,
+        cfg: &GasSmoothingCfg,
         comm: &Comm,
         domain: &Domain<D>,
         state: &mut State<D>,
@@ -185,6 +187,10 @@ impl<const D: usize> Models<D> {
     ) {
         let Some(gs) = self.gas_smoothing else {
             return;
+        };
+        let gs = GasSmoothing {
+            coefficient: cfg.coefficient_at(dt),
+            ..gs
         };
         let n_owned = state.p.n_owned;
         timers.time(Phase::Halo, || {

@@ -303,10 +303,18 @@ impl CaseReport {
         }
         let gs = &case.gas_smoothing;
         if gs.on() {
+            let share = match gs.dt {
+                Some(t) => format!(
+                    "{} min(dt / {t:e} s, 1) (the rate {:.4e} per second)",
+                    gs.coefficient,
+                    gs.coefficient / t
+                ),
+                None => format!("{} at every step", gs.coefficient),
+            };
             println!(
-                "gas smoothing: {}, each gas particle's velocity moves {} of the way to its \
-                 fluid neighbours' weighted mean at every step",
-                gs.model, gs.coefficient
+                "gas smoothing: {}, each gas particle's velocity moves {share} of the way to \
+                 its fluid neighbours' weighted mean",
+                gs.model
             );
         }
         let col = &case.collision;
