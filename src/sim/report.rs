@@ -305,7 +305,7 @@ impl CaseReport {
         if gs.on() {
             let share = match gs.dt {
                 Some(t) => format!(
-                    "{} min(dt / {t:e} s, 1) (the rate {:.4e} per second)",
+                    "{} min(dt / {t:e} s, 1) (the rate {:.0} per second)",
                     gs.coefficient,
                     gs.coefficient / t
                 ),
