@@ -972,7 +972,15 @@ fn check_says_whether_the_gas_is_smoothed() {
         ],
     );
     assert!(
-        on.contains("gas smoothing: xsph, each gas particle's velocity moves 0.2 of the way"),
+        on.contains("gas smoothing: xsph, each gas particle's velocity moves toward its fluid neighbours' weighted mean by the share 0.2 per step"),
         "{on}"
+    );
+    let timed = check_output(
+        "bubble_2d.toml",
+        &["gas_smoothing.model=\"xsph\"", "gas_smoothing.dt=4e-4"],
+    );
+    assert!(
+        timed.contains("by the share 0.1 min(dt / 4e-4 s, 1) per step (the rate 250 per second)"),
+        "{timed}"
     );
 }

@@ -305,15 +305,15 @@ impl CaseReport {
         if gs.on() {
             let share = match gs.dt {
                 Some(t) => format!(
-                    "{} min(dt / {t:e} s, 1) (the rate {:.0} per second)",
+                    "{} min(dt / {t:e} s, 1) per step (the rate {:.0} per second)",
                     gs.coefficient,
                     gs.coefficient / t
                 ),
-                None => format!("{} at every step", gs.coefficient),
+                None => format!("{} per step", gs.coefficient),
             };
             println!(
-                "gas smoothing: {}, each gas particle's velocity moves {share} of the way to \
-                 its fluid neighbours' weighted mean",
+                "gas smoothing: {}, each gas particle's velocity moves toward its fluid \
+                 neighbours' weighted mean by the share {share}",
                 gs.model
             );
         }
