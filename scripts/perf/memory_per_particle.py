@@ -11,8 +11,13 @@ snapshot's cost: the slope of the peak of a run of 0 steps (start-up and the sna
 t = 0) less that of the start-up alone (summary.toml's startup_peak_bytes).
 
 Environment: MEM_CASES (default "dam_break_3d bubble_water_oil dam_break_2d"),
-MEM_PRECONDS ("two_level_additive boomeramg"), MEM_STEPS (2), MEM_OUT (out/memory).
-The spacings are each case's own times MEM_SCALES ("0.55 0.7"; 2D cases "0.3 0.4").
+MEM_PRECONDS ("two_level_additive boomeramg"; "default" sets none, the case's own), MEM_STEPS
+(2), MEM_OUT (out/memory). The spacings are each case's own times MEM_SCALES ("0.55 0.7"; 2D
+cases "0.3 0.4"), or MEM_SPACINGS ("0.004 0.003": these, in metres). To measure another build
+the same way (issue 27's "kept or lowered"): MEM_BIN (its binary) and MEM_CASE_ROOT (the
+directory whose cases/ it reads, e.g. a worktree of that commit); this build reads the same
+case files with MEM_CASE_ROOT alone. A build whose summary lacks startup_peak_bytes gets no
+snapshot column.
 """
 
 import os
@@ -23,18 +28,19 @@ import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-BIN = ROOT / "target" / "release" / "mpsflow"
+BIN = Path(os.environ.get("MEM_BIN", ROOT / "target" / "release" / "mpsflow"))
+CASES = Path(os.environ.get("MEM_CASE_ROOT", ROOT)) / "cases"
 
 
 def spacing(case):
-    text = (ROOT / "cases" / f"{case}.toml").read_text()
+    text = (CASES / f"{case}.toml").read_text()
     return float(re.search(r"^\s*spacing\s*=\s*([0-9.eE+-]+)", text, re.M).group(1))
 
 
 def run(case, sets, steps, out):
     peak = out.parent / (out.name + ".peak")
     cmd = ["/usr/bin/time", "-o", str(peak), "-f", "%M", str(BIN), "run",
-           f"cases/{case}.toml", "--out", str(out), "--force", "--threads", "1",
+           str(CASES / f"{case}.toml"), "--out", str(out), "--force", "--threads", "1",
            "--set", f"time.max_steps={steps}", "--set", "output.interval=1e9"]
     cmd += [a for s in sets for a in ("--set", s)]
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
@@ -43,7 +49,7 @@ def run(case, sets, steps, out):
     s = tomllib.loads((out / "summary.toml").read_text())
     est = re.search(r"memory estimate: [0-9.]+ MiB \(([0-9]+) bytes per particle\)", p.stdout)
     return (s["particles"], int(peak.read_text().split()[0]) * 1024.0,
-            s["startup_peak_bytes"], float(est.group(1)) if est else float("nan"))
+            s.get("startup_peak_bytes", float("nan")), float(est.group(1)) if est else float("nan"))
 
 
 def main():
@@ -59,10 +65,16 @@ def main():
         scales = os.environ.get("MEM_SCALES", "0.55 0.7").split()
         if case.endswith("_2d"):
             scales = ["0.3", "0.4"]
+        spacings = [d * float(sc) for sc in scales]
+        if "MEM_SPACINGS" in os.environ:
+            spacings = [float(x) for x in os.environ["MEM_SPACINGS"].split()]
         for pc in preconds:
             rows = []
-            for sc in scales:
-                sets = [f"particles.spacing={d * float(sc):.6g}", f'pressure.preconditioner="{pc}"']
+            for sp in spacings:
+                sc = f"{sp:.6g}"
+                sets = [f"particles.spacing={sp:.6g}"]
+                if pc != "default":
+                    sets.append(f'pressure.preconditioner="{pc}"')
                 n, rss, _, est = run(case, sets, steps, out / f"{case}_{pc}_{sc}")
                 n0, rss0, start0, _ = run(case, sets, 0, out / f"{case}_{pc}_{sc}_0")
                 rows.append((n, rss, est, rss0 - start0))
