@@ -66,7 +66,8 @@ impl GasSmoothingCfg {
     }
 }
 
-/// The coefficient lies in (0, 1], its step `dt` is positive; the model needs a gas of particles to smooth.
+/// The coefficient lies in (0, 1], its step `dt` is positive; the model needs a gas of
+/// particles to smooth.
 pub fn validate(case: &Case) -> Result<(), CaseError> {
     let cfg = &case.gas_smoothing;
     let inv = |key: &str, msg: String| CaseError::Invalid {
