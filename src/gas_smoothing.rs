@@ -7,8 +7,8 @@
 //! with w the MPS weight over the fluid neighbours within r_e (walls and dummies left out),
 //! and eps = `gas_smoothing.coefficient`, or with `gas_smoothing.dt` set eps min(dt /
 //! gas_smoothing.dt, 1) at step dt: the gas then relaxes at the rate eps / gas_smoothing.dt per
-//! unit of time whatever the step (the seed case's rise follows that rate more than the share
-//! per step: docs/notes/2026-12-25-gas-smoothing-rate.md).
+//! unit of time whatever the step (with it the seed case's rise stays near the same at 4, 3
+//! and 2 mm, and with a share per step it does not: docs/notes/2026-12-25-gas-smoothing-rate.md).
 //! The XSPH correction of Monaghan (1989) moves a particle with such a mean; here the gas's
 //! velocity itself is relaxed, the liquids are untouched. At a 1:1000 density ratio the
 //! pressure gradient accelerates single gas particles on a bubble's rim to several times the
