@@ -43,11 +43,10 @@ def main():
         form = f"eps {eps} min(dt / {ref} s, 1)" if ref else f"eps {eps} per step"
         print(f"{name}: {form}; {len(rows)} steps in [{t0}, {t1}] s, "
               f"rate {share / span:.0f} per second")
-    z = s.get(io.centroid_key(list(s)))
+    z = s[io.centroid_key(list(s))]
     for t in (float(x) for x in a.times.split(",")):
         i = min(range(len(s["time"])), key=lambda k: abs(s["time"][k] - t))
-        cz = f"{1000 * z[i]:.1f}" if z else "-"
-        print(f"  t = {s['time'][i]:.3f} s: step {int(s['step'][i])}, centroid {cz} mm, "
+        print(f"  t = {s['time'][i]:.3f} s: step {int(s['step'][i])}, centroid {1000 * z[i]:.1f} mm, "
               f"height {1000 * s['bubble_height'][i]:.1f} mm")
 
 
