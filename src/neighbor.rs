@@ -86,6 +86,13 @@ pub fn floor_i64(x: f64) -> i64 {
     t.saturating_sub(i64::from(t as f64 > x))
 }
 
+/// `x.ceil() as usize` for x >= 0 without libm's ceil (a call on the baseline target).
+#[inline(always)]
+fn ceil_usize(x: f64) -> usize {
+    let t = x as usize;
+    t + usize::from((t as f64) < x)
+}
+
 /// Cells per search radius along the first axis, and along the others. A search visits, row
 /// by row of cells (one index on every axis but the first), the cells that reach within the
 /// radius of the particle itself (not of its cell): one contiguous run of cells per row,
@@ -114,6 +121,9 @@ pub struct CellGrid<const D: usize> {
     /// axis, so that a search streams through the candidates of a cell range instead of
     /// gathering them by index, and their distances vectorise.
     sorted_at: [Vec<f64>; D],
+    /// Where particle j sits in `sorted`: `sorted[slot[j]] == j`, so that a search skips
+    /// the particle itself by its place instead of testing every candidate against it.
+    slot: Vec<u32>,
     cell_of: Vec<u32>,
     /// Scratch of the counting sort.
     fill: Vec<u32>,
@@ -142,6 +152,7 @@ impl<const D: usize> CellGrid<D> {
             start: vec![0, 0],
             sorted: Vec::new(),
             sorted_at: std::array::from_fn(|_| Vec::new()),
+            slot: Vec::new(),
             cell_of: Vec::new(),
             fill: Vec::new(),
         }
@@ -199,6 +210,10 @@ impl<const D: usize> CellGrid<D> {
                 self.sorted[a..b].sort_by_key(|&j| ids[j as usize]);
             }
         }
+        crate::placement::resize(&mut self.slot, pos.len(), 0);
+        for (k, &j) in self.sorted.iter().enumerate() {
+            self.slot[j as usize] = k as u32;
+        }
         for (a, at) in self.sorted_at.iter_mut().enumerate() {
             at.clear();
             at.par_extend(self.sorted.par_iter().map(|&j| pos[j as usize][a]));
@@ -226,36 +241,52 @@ impl<const D: usize> CellGrid<D> {
     }
 
     /// Writes the candidates `sorted[s..e]` to `out` from `end` on and returns the end past
-    /// those closer to `p` than sqrt(r2) (other than `me`): branch-free, every candidate is
-    /// written and only the kept ones are passed. `out` has room for all of them.
+    /// those closer to `p` than sqrt(r2), but for the one at `sorted[me]` (the searching
+    /// particle's own slot, which is skipped where it falls in the range).
     #[inline(always)]
     fn scan(
         &self,
         (s, e): (usize, usize),
         p: &Vector<D>,
         r2: f64,
-        me: u32,
+        me: usize,
         out: &mut [u32],
-        mut end: usize,
+        end: usize,
     ) -> usize {
-        const BLOCK: usize = 16;
-        let mut a = s;
-        while a < e {
-            let b = (a + BLOCK).min(e);
-            let mut d2 = [0.0f64; BLOCK];
-            for (k, at) in self.sorted_at.iter().enumerate() {
-                for (d, &x) in d2.iter_mut().zip(&at[a..b]) {
-                    let t = x - p[k];
-                    *d += t * t;
-                }
-            }
-            for (&j, &d) in self.sorted[a..b].iter().zip(&d2) {
-                out[end] = j;
-                end += usize::from(d < r2 && j != me);
-            }
-            a = b;
+        if (s..e).contains(&me) {
+            let end = self.scan_all((s, me), p, r2, out, end);
+            self.scan_all((me + 1, e), p, r2, out, end)
+        } else {
+            self.scan_all((s, e), p, r2, out, end)
         }
-        end
+    }
+
+    /// Writes the candidates `sorted[s..e]` to `out` from `end` on and returns the end past
+    /// those closer to `p` than sqrt(r2): branch-free, every candidate is written and only
+    /// the kept ones are passed. `out` has room for all of them.
+    #[inline(always)]
+    fn scan_all(
+        &self,
+        (s, e): (usize, usize),
+        p: &Vector<D>,
+        r2: f64,
+        out: &mut [u32],
+        end: usize,
+    ) -> usize {
+        let n = e - s;
+        let cols: [&[f64]; D] = std::array::from_fn(|a| &self.sorted_at[a][s..e]);
+        let out = &mut out[end..end + n];
+        let mut m = 0usize;
+        for (k, &j) in self.sorted[s..e].iter().enumerate() {
+            let mut d = 0.0;
+            for a in 0..D {
+                let t = cols[a][k] - p[a];
+                d += t * t;
+            }
+            out[m] = j;
+            m += usize::from(d < r2);
+        }
+        end + m
     }
 
     /// Calls `f(s, e)` for each contiguous range `sorted[s..e]` of the cells that reach
@@ -282,7 +313,7 @@ impl<const D: usize> CellGrid<D> {
         let mut lo = [0usize; D];
         let mut hi = [0usize; D];
         for k in 0..D {
-            let reach = (radius * self.inv_cell[k]).ceil() as usize;
+            let reach = ceil_usize(radius * self.inv_cell[k]);
             lo[k] = c[k].saturating_sub(reach);
             hi[k] = (c[k] + reach).min(self.dims[k] - 1);
         }
@@ -300,9 +331,12 @@ impl<const D: usize> CellGrid<D> {
                 g2[k][x - lo[k]] = gap2(k, x);
             }
         }
-        let (h0, inv0, o0) = (self.cell[0], self.inv_cell[0], self.origin[0]);
+        let (h0, inv0, o0) = (self.cell[0], self.inv_cell[0], self.origin[0] as f64);
+        // The cell of x along the first axis, clamped to the reach. The truncation is the
+        // floor wherever it is not clamped (at or above 0), and the one rounding of the
+        // difference is far inside the hair that widens the run.
         let first = |x: f64| -> usize {
-            let k = floor_i64(x * inv0) - o0;
+            let k = (x * inv0 - o0) as i64;
             k.clamp(lo[0] as i64, hi[0] as i64) as usize
         };
         let mut idx = lo;
@@ -414,7 +448,7 @@ pub fn build_list<const D: usize>(
                     // zeroed (resident) length does not run ahead of the entries.
                     buf.resize(before + ncand, 0);
                 }
-                let me = i as u32;
+                let me = grid.slot[i] as usize;
                 if nrange <= ranges.len() {
                     for &(s, e) in &ranges[..nrange] {
                         end = grid.scan((s, e), &pi, r2, me, buf, end);
@@ -470,6 +504,18 @@ mod tests {
             -9.3e18,
         ] {
             assert_eq!(floor_i64(x), x.floor() as i64, "x = {x}");
+        }
+        for x in [
+            0.0,
+            0.5,
+            1.0,
+            1.0 + 1e-15,
+            2.999,
+            3.0,
+            8.0 * 1.05,
+            1e15 + 0.5,
+        ] {
+            assert_eq!(ceil_usize(x), x.ceil() as usize, "x = {x}");
         }
     }
 

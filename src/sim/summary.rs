@@ -248,76 +248,11 @@ impl<const D: usize> Simulation<D> {
         let nf = comm.sum_u64(self.state.p.count(Kind::Fluid) as u64) as usize;
         let run_steps = self.clock.step - start_step;
         let ps = (n as f64 * run_steps.max(1) as f64).max(1.0);
-        let mut us = std::collections::BTreeMap::new();
-        let mut total = 0.0;
-        for ph in PHASES {
-            let s = comm.max(self.diag.timers.seconds(ph));
-            total += s;
-            us.insert(ph.key().to_string(), s / ps * 1e6);
-        }
-        let pressure = comm.max(self.diag.timers.seconds(Phase::Assembly))
-            + comm.max(self.diag.timers.seconds(Phase::Cg));
-        us.insert("total".into(), total / ps * 1e6);
-        us.insert(
-            "non_pressure".into(),
-            (total - pressure - comm.max(self.diag.timers.seconds(Phase::Output))) / ps * 1e6,
-        );
+        let us = self.phase_figures(comm, ps);
         let steps = run_steps.max(1) as f64;
-        let c = comm.counters.get();
-        let load = self.domain.load(self.state.p.n_owned);
-        let loads = comm.all_gather_f64(load);
-        let mean_load = loads.iter().sum::<f64>() / loads.len() as f64;
-        let mine = [
-            self.state.p.n_owned as f64,
-            self.domain.halo.ghosts() as f64,
-            self.domain.ghost_sum as f64 / (run_steps + 1) as f64,
-            c.neighbour_bytes as f64 / steps,
-            self.diag.timers.seconds(Phase::Halo),
-            self.diag.timers.seconds(Phase::Migration),
-            c.reduction_seconds,
-            c.reductions as f64 / steps,
-            self.diag.cg_coarse_s,
-            self.diag.startup_peak_bytes,
-        ];
-        let gathered: Vec<Vec<f64>> = mine.iter().map(|&v| comm.all_gather_f64(v)).collect();
-        let per_rank = (0..comm.size())
-            .map(|r| RankFigures {
-                rank: r,
-                owned: gathered[0][r] as usize,
-                ghosts: gathered[1][r] as usize,
-                ghosts_mean: gathered[2][r],
-                bytes_sent_per_step: gathered[3][r],
-                halo_seconds: gathered[4][r],
-                migration_seconds: gathered[5][r],
-                reduction_seconds: gathered[6][r],
-                reductions_per_step: gathered[7][r],
-                coarse_seconds: gathered[8][r],
-                startup_peak_bytes: gathered[9][r],
-                load_ratio: if mean_load > 0.0 {
-                    loads[r] / mean_load
-                } else {
-                    1.0
-                },
-            })
-            .collect();
-        let neighbours = comm.sum_u64(self.domain.list.pairs() as u64) as f64 / n.max(1) as f64;
+        let per_rank = self.rank_figures(comm, run_steps);
+        let (neighbours, wall_pair_share, fluid_wall_pair_share) = self.pair_shares(comm, n);
         let span = self.clock.time - start_time;
-        let list = &self.domain.list;
-        let wall_pairs: u64 = (0..self.state.p.n_owned)
-            .filter(|&i| self.state.p.kind[i] == Kind::Wall)
-            .map(|i| list.of(i).len() as u64)
-            .sum();
-        let wall_pairs = comm.sum_u64(wall_pairs) as f64;
-        let kind = &self.state.p.kind;
-        let (fluid_pairs, fluid_wall_pairs) = (0..self.state.p.n_owned)
-            .filter(|&i| kind[i] == Kind::Fluid)
-            .fold((0u64, 0u64), |(a, b), i| {
-                let row = list.of(i);
-                let walls = row.iter().filter(|&&j| kind[j as usize] != Kind::Fluid);
-                (a + row.len() as u64, b + walls.count() as u64)
-            });
-        let fluid_pairs = comm.sum_u64(fluid_pairs) as f64;
-        let fluid_wall_pairs = comm.sum_u64(fluid_wall_pairs) as f64;
         Summary {
             wall_seconds: wall,
             steps: run_steps,
@@ -352,8 +287,8 @@ impl<const D: usize> Simulation<D> {
             },
             cg_setups: self.diag.cg_setups,
             neighbours_per_particle: neighbours,
-            wall_pair_share: wall_pairs / (neighbours * n as f64).max(1.0),
-            fluid_wall_pair_share: fluid_wall_pairs / fluid_pairs.max(1.0),
+            wall_pair_share,
+            fluid_wall_pair_share,
             boundary_per_fluid: (n - nf) as f64 / nf.max(1) as f64,
             us_per_particle_step: us,
             step_limits: self
@@ -377,5 +312,95 @@ impl<const D: usize> Simulation<D> {
             startup_peak_bytes: comm.max(self.diag.startup_peak_bytes),
             per_rank,
         }
+    }
+
+    /// Microseconds per particle-step (`ps` particle-steps) by phase key, the slowest
+    /// rank's, plus "total" and "non_pressure". Collective.
+    fn phase_figures(&self, comm: &Comm, ps: f64) -> std::collections::BTreeMap<String, f64> {
+        let timers = &self.diag.timers;
+        let mut us = std::collections::BTreeMap::new();
+        let mut total = 0.0;
+        for ph in PHASES {
+            let s = comm.max(timers.seconds(ph));
+            total += s;
+            us.insert(ph.key().to_string(), s / ps * 1e6);
+        }
+        let pressure =
+            comm.max(timers.seconds(Phase::Assembly)) + comm.max(timers.seconds(Phase::Cg));
+        us.insert("total".into(), total / ps * 1e6);
+        let output = comm.max(timers.seconds(Phase::Output));
+        us.insert(
+            "non_pressure".into(),
+            (total - pressure - output) / ps * 1e6,
+        );
+        us
+    }
+
+    /// Every rank's figures over a run of `run_steps` steps. Collective.
+    fn rank_figures(&self, comm: &Comm, run_steps: u64) -> Vec<RankFigures> {
+        let steps = run_steps.max(1) as f64;
+        let c = comm.counters.get();
+        let loads = comm.all_gather_f64(self.domain.load(self.state.p.n_owned));
+        let mean_load = loads.iter().sum::<f64>() / loads.len() as f64;
+        let mine = [
+            self.state.p.n_owned as f64,
+            self.domain.halo.ghosts() as f64,
+            self.domain.ghost_sum as f64 / (run_steps + 1) as f64,
+            c.neighbour_bytes as f64 / steps,
+            self.diag.timers.seconds(Phase::Halo),
+            self.diag.timers.seconds(Phase::Migration),
+            c.reduction_seconds,
+            c.reductions as f64 / steps,
+            self.diag.cg_coarse_s,
+            self.diag.startup_peak_bytes,
+        ];
+        let gathered: Vec<Vec<f64>> = mine.iter().map(|&v| comm.all_gather_f64(v)).collect();
+        (0..comm.size())
+            .map(|r| RankFigures {
+                rank: r,
+                owned: gathered[0][r] as usize,
+                ghosts: gathered[1][r] as usize,
+                ghosts_mean: gathered[2][r],
+                bytes_sent_per_step: gathered[3][r],
+                halo_seconds: gathered[4][r],
+                migration_seconds: gathered[5][r],
+                reduction_seconds: gathered[6][r],
+                reductions_per_step: gathered[7][r],
+                coarse_seconds: gathered[8][r],
+                startup_peak_bytes: gathered[9][r],
+                load_ratio: if mean_load > 0.0 {
+                    loads[r] / mean_load
+                } else {
+                    1.0
+                },
+            })
+            .collect()
+    }
+
+    /// Neighbours per particle (of `n` in all), the walls' share of the pairs and the
+    /// boundary neighbours' share in the fluid rows (`Summary`'s fields). Collective.
+    fn pair_shares(&self, comm: &Comm, n: usize) -> (f64, f64, f64) {
+        let neighbours = comm.sum_u64(self.domain.list.pairs() as u64) as f64 / n.max(1) as f64;
+        let list = &self.domain.list;
+        let kind = &self.state.p.kind;
+        let wall_pairs: u64 = (0..self.state.p.n_owned)
+            .filter(|&i| kind[i] == Kind::Wall)
+            .map(|i| list.of(i).len() as u64)
+            .sum();
+        let wall_pairs = comm.sum_u64(wall_pairs) as f64;
+        let (fluid_pairs, fluid_wall_pairs) = (0..self.state.p.n_owned)
+            .filter(|&i| kind[i] == Kind::Fluid)
+            .fold((0u64, 0u64), |(a, b), i| {
+                let row = list.of(i);
+                let walls = row.iter().filter(|&&j| kind[j as usize] != Kind::Fluid);
+                (a + row.len() as u64, b + walls.count() as u64)
+            });
+        let fluid_pairs = comm.sum_u64(fluid_pairs) as f64;
+        let fluid_wall_pairs = comm.sum_u64(fluid_wall_pairs) as f64;
+        (
+            neighbours,
+            wall_pairs / (neighbours * n as f64).max(1.0),
+            fluid_wall_pairs / fluid_pairs.max(1.0),
+        )
     }
 }
