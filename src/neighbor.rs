@@ -119,7 +119,7 @@ pub struct CellGrid<const D: usize> {
     sorted: Vec<u32>,
     /// `pos[sorted[k]][a]` in `sorted_at[a]`: the coordinates in cell order, one array per
     /// axis, so that a search streams through the candidates of a cell range instead of
-    /// gathering them by index, and their distances vectorise.
+    /// gathering them by index.
     sorted_at: [Vec<f64>; D],
     /// Where particle j sits in `sorted`: `sorted[slot[j]] == j`, so that a search skips
     /// the particle itself by its place instead of testing every candidate against it.
